@@ -1,0 +1,95 @@
+# SPDX-License-Identifier: MIT
+cmake_minimum_required(VERSION 3.22...3.25)
+project(pig VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Header-only C++17 PIGDreamer: safe, privileged model-based RL on compile-time-sized models")
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+option(PIG_BUILD_TESTS "Build the doctest suites (ctest)" ${PROJECT_IS_TOP_LEVEL})
+option(PIG_BUILD_BENCH "Build pig_bench (Google Benchmark)" ${PROJECT_IS_TOP_LEVEL})
+option(PIG_BUILD_TOOLS "Build the pig command-line tool" ${PROJECT_IS_TOP_LEVEL})
+option(PIG_BUILD_EXAMPLES "Build the examples" ${PROJECT_IS_TOP_LEVEL})
+option(PIG_NATIVE "Build our own bench/tools/examples with -O3 -march=native" ON)
+option(PIG_SANITIZE "Build tests with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+# Dependencies come from Debian packages only. Eigen's version file is SameMajorVersion,
+# so ask for no version and check the floor ourselves (style.md §0).
+find_package(Eigen3 REQUIRED NO_MODULE)
+if(Eigen3_VERSION VERSION_LESS 3.4)
+  message(FATAL_ERROR "pig needs Eigen >= 3.4, found ${Eigen3_VERSION}")
+endif()
+find_package(box2d 2.4 QUIET)
+find_package(PNG QUIET)
+
+# pig::pig: the models, training and deployment. Needs Eigen only.
+add_library(pig INTERFACE)
+add_library(pig::pig ALIAS pig)
+target_include_directories(pig INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(pig INTERFACE cxx_std_17)
+target_link_libraries(pig INTERFACE Eigen3::Eigen)
+
+# pig::env: the Box2D safety-navigation suite (and PNG output of its views).
+set(PIG_HAVE_ENV OFF)
+if(box2d_FOUND AND PNG_FOUND)
+  set(PIG_HAVE_ENV ON)
+  add_library(pig_env INTERFACE)
+  add_library(pig::env ALIAS pig_env)
+  set_target_properties(pig_env PROPERTIES EXPORT_NAME env)
+  target_link_libraries(pig_env INTERFACE pig box2d::box2d PNG::PNG)
+else()
+  message(STATUS "pig: Box2D 2.4 or libpng not found; pig::env, the tools and env tests are skipped")
+endif()
+
+# Flags for our own binaries only; the INTERFACE targets impose nothing on users.
+# Never -ffast-math: NaN checks and losses rely on IEEE semantics.
+add_library(pig_warnings INTERFACE)
+target_compile_options(pig_warnings INTERFACE -Wall -Wextra)
+add_library(pig_fast INTERFACE)
+target_link_libraries(pig_fast INTERFACE pig_warnings)
+if(PIG_NATIVE)
+  target_compile_options(pig_fast INTERFACE -O3 -march=native)
+endif()
+
+if(PIG_BUILD_TESTS OR PIG_BUILD_BENCH)
+  # Counts operator new and malloc, for the zero-allocation tests and the benches' allocs counters.
+  add_library(pig_alloc_counter OBJECT tests/support/alloc_counter.cpp)
+  target_include_directories(pig_alloc_counter PUBLIC ${PROJECT_SOURCE_DIR}/tests/support)
+  target_link_libraries(pig_alloc_counter PUBLIC pig_warnings)
+  if(PIG_SANITIZE)
+    target_compile_definitions(pig_alloc_counter PUBLIC PIG_SANITIZED=1)
+    target_compile_options(pig_alloc_counter PRIVATE -fsanitize=address,undefined)
+  endif()
+endif()
+
+if(PIG_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(PIG_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(PIG_BUILD_TOOLS AND PIG_HAVE_ENV)
+  add_subdirectory(tools)
+endif()
+if(PIG_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+
+# Install and export: find_package(pig) gives pig::pig, and pig::env when Box2D is present.
+install(DIRECTORY include/pig DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS pig EXPORT pigTargets)
+install(EXPORT pigTargets NAMESPACE pig:: DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/pig)
+if(PIG_HAVE_ENV)
+  install(TARGETS pig_env EXPORT pigEnvTargets)
+  install(EXPORT pigEnvTargets NAMESPACE pig:: DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/pig)
+endif()
+configure_package_config_file(cmake/pigConfig.cmake.in ${PROJECT_BINARY_DIR}/pigConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/pig)
+# 0.x: minor versions may break the API.
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/pigConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+install(FILES ${PROJECT_BINARY_DIR}/pigConfig.cmake ${PROJECT_BINARY_DIR}/pigConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/pig)

@@ -1,0 +1,12 @@
+# One binary, pig_bench: every speed and memory target lives here, never in tests.
+find_package(benchmark 1.7 REQUIRED)
+file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
+set(pig_bench_libs pig::pig)
+if(PIG_HAVE_ENV)
+  list(APPEND pig_bench_libs pig::env)
+else()
+  list(FILTER bench_srcs EXCLUDE REGEX "bench_(env|camera)[^/]*\\.cpp$")
+endif()
+add_executable(pig_bench ${bench_srcs} $<TARGET_OBJECTS:pig_alloc_counter>)
+target_include_directories(pig_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/support ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pig_bench PRIVATE benchmark::benchmark ${pig_bench_libs} pig_fast)

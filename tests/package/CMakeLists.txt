@@ -1,0 +1,10 @@
+# A consumer of the installed package: proves find_package(pig) and pig::pig work.
+cmake_minimum_required(VERSION 3.22)
+project(pig_consumer LANGUAGES CXX)
+find_package(pig 0.1 REQUIRED)
+add_executable(pig_consumer main.cpp)
+target_link_libraries(pig_consumer PRIVATE pig::pig)
+if(TARGET pig::env)
+  add_executable(pig_consumer_env main_env.cpp)
+  target_link_libraries(pig_consumer_env PRIVATE pig::env)
+endif()

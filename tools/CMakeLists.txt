@@ -1,0 +1,9 @@
+# The pig command-line tool: one binary with subcommands (train, eval, render, plot, export).
+file(GLOB tool_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(tool_srcs)
+  add_executable(pig_cli ${tool_srcs})
+  set_target_properties(pig_cli PROPERTIES OUTPUT_NAME pig)
+  target_include_directories(pig_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(pig_cli PRIVATE pig::env pig_fast)
+  install(TARGETS pig_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
