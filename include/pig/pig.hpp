@@ -6,6 +6,7 @@
 
 #include "pig/core/config.hpp"
 #include "pig/core/error.hpp"
+#include "pig/core/gemm.hpp"
 #include "pig/core/math.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor.hpp"

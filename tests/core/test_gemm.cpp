@@ -1,0 +1,85 @@
+// SPDX-License-Identifier: MIT
+// pig::gemm against a naive triple loop, for every transpose combination, for
+// the GEMV, lazy and blocked paths; and no allocation after warm-up.
+
+#include <doctest/doctest.h>
+
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include "alloc_counter.hpp"
+#include "pig/pig.hpp"
+
+namespace {
+
+template <class S, int M, int N, int K, bool TA, bool TB>
+struct GemmSet {
+  using Scalar = S;
+  pig::Tensor<S, TA ? K : M, TA ? M : K> a;
+  pig::Tensor<S, TB ? N : K, TB ? K : N> b;
+  pig::Tensor<S, M, N> c;
+  template <class F>
+  void each(F&& f) {
+    f("a", a);
+    f("b", b);
+    f("c", c);
+  }
+};
+
+template <class S, int M, int N, int K, bool TA, bool TB>
+void check_gemm(double tol) {
+  using Set = GemmSet<S, M, N, K, TA, TB>;
+  auto t = std::make_unique<pig::Bound<Set>>();
+  auto& s = t->set;
+  pig::Rng rng(M * 131 + N * 7 + K);
+  for (int i = 0; i < s.a.size; ++i) s.a.data[i] = static_cast<S>(rng.uniform(-1, 1));
+  for (int i = 0; i < s.b.size; ++i) s.b.data[i] = static_cast<S>(rng.uniform(-1, 1));
+  for (int i = 0; i < s.c.size; ++i) s.c.data[i] = static_cast<S>(rng.uniform(-1, 1));
+  std::vector<double> c0(s.c.data, s.c.data + s.c.size);
+  const S alpha = S(0.75), beta = S(-0.5);
+  auto A = [&](int i, int k) { return TA ? double(s.a(k, i)) : double(s.a(i, k)); };
+  auto B = [&](int k, int j) { return TB ? double(s.b(j, k)) : double(s.b(k, j)); };
+  auto run = [&](S be) {
+    if constexpr (TA && TB)
+      pig::gemm(s.c.map(), s.a.map().transpose(), s.b.map().transpose(), alpha, be);
+    else if constexpr (TA)
+      pig::gemm(s.c.map(), s.a.map().transpose(), s.b.map(), alpha, be);
+    else if constexpr (TB)
+      pig::gemm(s.c.map(), s.a.map(), s.b.map().transpose(), alpha, be);
+    else
+      pig::gemm(s.c.map(), s.a.map(), s.b.map(), alpha, be);
+  };
+  run(beta);
+  double worst = 0;
+  for (int i = 0; i < M; ++i)
+    for (int j = 0; j < N; ++j) {
+      double ref = beta * c0[j * M + i];
+      for (int k = 0; k < K; ++k) ref += alpha * A(i, k) * B(k, j);
+      worst = std::max(worst, std::abs(ref - double(s.c(i, j))));
+    }
+  CHECK(worst < tol);
+  // beta == 0 ignores C entirely, even NaN.
+  for (int i = 0; i < s.c.size; ++i) s.c.data[i] = std::numeric_limits<S>::quiet_NaN();
+  run(S(0));
+  CHECK(s.c.map().allFinite());
+  // Warm: no allocation.
+  pig::test::AllocScope scope;
+  for (int r = 0; r < 3; ++r) run(beta);
+  CHECK(scope.count() == 0);
+}
+
+}  // namespace
+
+TEST_CASE_TEMPLATE("gemm matches a naive loop on all paths and transposes", S, float, double) {
+  const double tol = std::is_same_v<S, float> ? 2e-4 : 1e-11;
+  pig::warm_up_gemm<S>();
+  check_gemm<S, 37, 1, 53, false, false>(tol);   // GEMV
+  check_gemm<S, 40, 1, 33, true, false>(tol);    // transposed GEMV (backward dx)
+  check_gemm<S, 5, 7, 3, false, false>(tol);     // lazy
+  check_gemm<S, 67, 45, 81, false, false>(tol);  // blocked
+  check_gemm<S, 64, 48, 96, true, false>(tol);
+  check_gemm<S, 33, 70, 65, false, true>(tol);   // weight gradient dW = dy x^T
+  check_gemm<S, 50, 31, 29, true, true>(tol);
+  check_gemm<S, 300, 260, 700, false, false>(tol * 4);  // larger than one cache block
+}
