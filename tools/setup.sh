@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Installs the Debian packages pig builds with (Debian bookworm names).
+# Needs root, or sudo for a non-root user.
+set -euo pipefail
+pkgs=(cmake ninja-build g++ libeigen3-dev libbox2d-dev doctest-dev libbenchmark-dev libpng-dev python3-matplotlib)
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "setup: all packages present"
+  exit 0
+fi
+echo "setup: installing ${missing[*]}"
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -q
+$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
