@@ -1,0 +1,98 @@
+#!/usr/bin/env python3
+"""Plot episode return and cost against env steps for one or more pig run directories.
+
+Reads DIR/metrics.jsonl (JSON lines written by pig::train::MetricsLog), takes the
+lines of the chosen kind (default "eval"), and draws two panels: episode return and
+episode cost, with the cost limit as a dashed line. Runs that share a label
+(--label or the directory's method/seed) are averaged with a min-max band.
+
+    python3 tools/plot.py runs/a runs/b --out curves.png --cost-limit 2
+"""
+import argparse
+import json
+import os
+import sys
+
+
+def load(run, kind, x_key, keys):
+    path = os.path.join(run, "metrics.jsonl")
+    if not os.path.isfile(path):
+        sys.exit(f"plot: {run}: no metrics.jsonl (is this a pig run directory?)")
+    xs, ys = [], {k: [] for k in keys}
+    with open(path) as f:
+        for n, line in enumerate(f, 1):
+            line = line.strip()
+            if not line:
+                continue
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError as e:
+                sys.exit(f"plot: {path}:{n}: not JSON ({e})")
+            if rec.get("kind") != kind or x_key not in rec:
+                continue
+            if any(rec.get(k) is None for k in keys):
+                continue
+            xs.append(rec[x_key])
+            for k in keys:
+                ys[k].append(rec[k])
+    if not xs:
+        sys.exit(f"plot: {path}: no '{kind}' lines with {x_key} and {', '.join(keys)}")
+    return xs, ys
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs", nargs="+", help="run directories holding metrics.jsonl")
+    ap.add_argument("--out", required=True, help="output PNG path")
+    ap.add_argument("--kind", default="eval", help="metrics line kind to plot (eval or episode)")
+    ap.add_argument("--x", default="env_steps", help="x-axis key")
+    ap.add_argument("--return-key", default="return_mean")
+    ap.add_argument("--cost-key", default="cost_mean")
+    ap.add_argument("--cost-limit", type=float, default=None, help="draw the cost limit")
+    ap.add_argument("--label", action="append", help="label per run (default: directory name)")
+    ap.add_argument("--title", default=None)
+    a = ap.parse_args(argv)
+    if a.label and len(a.label) != len(a.runs):
+        sys.exit("plot: give one --label per run, or none")
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = {}
+    for i, run in enumerate(a.runs):
+        label = a.label[i] if a.label else os.path.basename(os.path.normpath(run))
+        xs, ys = load(run, a.kind, a.x, [a.return_key, a.cost_key])
+        groups.setdefault(label, []).append((xs, ys))
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for label, series in groups.items():
+        for ax, key in zip(axes, [a.return_key, a.cost_key]):
+            n = min(len(s[0]) for s in series)
+            x = series[0][0][:n]
+            cols = [s[1][key][:n] for s in series]
+            mean = [sum(c[j] for c in cols) / len(cols) for j in range(n)]
+            line, = ax.plot(x, mean, label=f"{label} (n={len(series)})" if len(series) > 1 else label)
+            if len(series) > 1:
+                lo = [min(c[j] for c in cols) for j in range(n)]
+                hi = [max(c[j] for c in cols) for j in range(n)]
+                ax.fill_between(x, lo, hi, alpha=0.2, color=line.get_color())
+    axes[0].set_ylabel("episode return")
+    axes[1].set_ylabel("episode cost")
+    if a.cost_limit is not None:
+        axes[1].axhline(a.cost_limit, ls="--", color="k", lw=1, label=f"cost limit {a.cost_limit:g}")
+    for ax in axes:
+        ax.set_xlabel("env steps")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    if a.title:
+        fig.suptitle(a.title)
+    fig.tight_layout()
+    tmp = a.out + ".tmp.png"
+    fig.savefig(tmp, dpi=110)
+    os.replace(tmp, a.out)
+    print(f"plot: wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
