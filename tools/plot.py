@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """Plot episode return and cost against env steps for one or more pig run directories.
 
 Reads DIR/metrics.jsonl (JSON lines written by pig::train::MetricsLog), takes the
@@ -6,7 +6,7 @@ lines of the chosen kind (default "eval"), and draws two panels: episode return 
 episode cost, with the cost limit as a dashed line. Runs that share a label
 (--label or the directory's method/seed) are averaged with a min-max band.
 
-    python3 tools/plot.py runs/a runs/b --out curves.png --cost-limit 2
+    /usr/bin/python3 tools/plot.py runs/a runs/b --out curves.png --cost-limit 2
 """
 import argparse
 import json
