@@ -13,17 +13,19 @@
 #include "pig/train/replay.hpp"
 
 namespace {
-using Spec = pig::train::ReplaySpec<6, 2, 2>;
+using Spec = pig::train::ReplaySpec<6, 1, 2, 2>;
 using Replay = pig::train::Replay<Spec>;
 
 // Record k carries k in every field, so a window's contents name its slots.
 void add_step(Replay& r, int k, bool first = false) {
   std::uint8_t img[6];
   for (auto& x : img) x = static_cast<std::uint8_t>(k % 251);
+  const float vec[1] = {3.0f * float(k)};
   const float priv[2] = {float(k), -float(k)};
   const float act[2] = {0.5f * float(k), 0.0f};
   Replay::Step s;
   s.image = img;
+  s.vec = vec;
   s.priv = priv;
   s.action = act;
   s.reward = float(k);
@@ -47,6 +49,7 @@ void check_windows(const Replay& r, pig::Rng& rng, int lo, int hi) {
         const std::size_t i = std::size_t(t) * B + b;
         CHECK(int(batch.reward[i]) == first + t);  // contiguous in time
         CHECK(batch.priv[i * 2 + 1] == -float(first + t));
+        CHECK(batch.vec[i] == 3.0f * float(first + t));
         CHECK(batch.action[i * 2] == 0.5f * float(first + t));
         CHECK(int(batch.image[i * 6 + 5]) == (first + t) % 251);
         CHECK(batch.is_last[i] == (((first + t) % 10) == 9 ? 1 : 0));
@@ -113,9 +116,10 @@ TEST_CASE("replay: uniform over windows") {
 TEST_CASE("replay: rejects non-finite input by name") {
   Replay r(4);
   std::uint8_t img[6] = {};
-  float priv[2] = {0, 0}, act[2] = {0, 0};
+  float vec[1] = {0}, priv[2] = {0, 0}, act[2] = {0, 0};
   Replay::Step s;
   s.image = img;
+  s.vec = vec;
   s.priv = priv;
   s.action = act;
   s.reward = std::numeric_limits<float>::quiet_NaN();
@@ -144,6 +148,7 @@ TEST_CASE("replay: write/read round trip; mismatch and truncation leave it untou
   CHECK(ba.reward == bb.reward);
   CHECK(ba.image == bb.image);
   CHECK(ba.priv == bb.priv);
+  CHECK(ba.vec == bb.vec);
 
   Replay c(8);
   add_step(c, 1000);

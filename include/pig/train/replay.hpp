@@ -5,7 +5,8 @@
 /// length-T windows (algo.md §5, DreamerV3 `replay/generic.py`).
 ///
 /// One record per policy step t holds what the agent saw on arriving at t and
-/// what it did there: the image o_t (uint8, HWC), the privileged vector i_t, the
+/// what it did there: the image o_t (uint8, HWC) and/or a vector observation
+/// (lidar, IMU) for vector-observation agents, the privileged vector i_t, the
 /// reward r_t and cost c_t received on arriving, is_first/is_last/is_terminal,
 /// and the action a_t chosen at o_t. The world model's obs_step at t uses
 /// a_{t−1}, which is the previous record's action inside a window.
@@ -32,10 +33,12 @@
 namespace pig::train {
 
 /// Sizes of one record, at compile time.
-template <int ImageBytes, int PrivSize, int ActionSize>
+template <int ImageBytes, int VecSize, int PrivSize, int ActionSize>
 struct ReplaySpec {
-  static_assert(ImageBytes >= 0 && PrivSize >= 0 && ActionSize > 0, "ReplaySpec: sizes must be non-negative.");
+  static_assert(ImageBytes >= 0 && VecSize >= 0 && PrivSize >= 0 && ActionSize > 0,
+                "ReplaySpec: sizes must be non-negative and the action non-empty.");
   static constexpr int image_bytes = ImageBytes;
+  static constexpr int vec_size = VecSize;
   static constexpr int priv_size = PrivSize;
   static constexpr int action_size = ActionSize;
 };
@@ -47,12 +50,14 @@ template <class Spec, int B, int T>
 struct ReplayBatch {
   static constexpr int batch = B, length = T;
   std::vector<std::uint8_t> image;  ///< (T, B, image_bytes)
+  std::vector<float> vec;           ///< (T, B, vec_size)
   std::vector<float> priv;          ///< (T, B, priv_size)
   std::vector<float> action;        ///< (T, B, action_size): a_t chosen at o_t
   std::vector<float> reward, cost;  ///< (T, B)
   std::vector<std::uint8_t> is_first, is_last, is_terminal;  ///< (T, B)
   ReplayBatch()
       : image(static_cast<std::size_t>(T) * B * Spec::image_bytes),
+        vec(static_cast<std::size_t>(T) * B * Spec::vec_size),
         priv(static_cast<std::size_t>(T) * B * Spec::priv_size),
         action(static_cast<std::size_t>(T) * B * Spec::action_size),
         reward(static_cast<std::size_t>(T) * B),
@@ -65,11 +70,12 @@ struct ReplayBatch {
 template <class Spec>
 class Replay {
  public:
-  static constexpr int kImage = Spec::image_bytes, kPriv = Spec::priv_size, kAction = Spec::action_size;
+  static constexpr int kImage = Spec::image_bytes, kVec = Spec::vec_size, kPriv = Spec::priv_size, kAction = Spec::action_size;
 
   /// One transition as the driver hands it over (pointers into caller buffers).
   struct Step {
     const std::uint8_t* image = nullptr;  ///< kImage bytes
+    const float* vec = nullptr;           ///< kVec values
     const float* priv = nullptr;          ///< kPriv values
     const float* action = nullptr;        ///< kAction values
     float reward = 0, cost = 0;
@@ -79,6 +85,7 @@ class Replay {
   explicit Replay(std::size_t capacity)
       : cap_(capacity),
         image_(capacity * kImage),
+        vec_(capacity * kVec),
         priv_(capacity * kPriv),
         action_(capacity * kAction),
         reward_(capacity),
@@ -93,7 +100,7 @@ class Replay {
   /// Records ever added.
   std::uint64_t total() const { return total_; }
   std::size_t memory_bytes() const {
-    return image_.size() + (priv_.size() + action_.size() + reward_.size() + cost_.size()) * sizeof(float) +
+    return image_.size() + (vec_.size() + priv_.size() + action_.size() + reward_.size() + cost_.size()) * sizeof(float) +
            flags_.size();
   }
 
@@ -104,10 +111,12 @@ class Replay {
     PIG_CHECK(std::isfinite(s.cost), "Replay::add: cost is not finite (", s.cost, ")");
     for (int i = 0; i < kAction; ++i)
       PIG_CHECK(std::isfinite(s.action[i]), "Replay::add: action[", i, "] is not finite");
+    for (int i = 0; i < kVec; ++i) PIG_CHECK(std::isfinite(s.vec[i]), "Replay::add: vec[", i, "] is not finite");
     for (int i = 0; i < kPriv; ++i)
       PIG_CHECK(std::isfinite(s.priv[i]), "Replay::add: privileged[", i, "] is not finite");
     const std::size_t i = head_;
     if (kImage > 0) std::memcpy(&image_[i * kImage], s.image, kImage);
+    if (kVec > 0) std::memcpy(&vec_[i * kVec], s.vec, kVec * sizeof(float));
     if (kPriv > 0) std::memcpy(&priv_[i * kPriv], s.priv, kPriv * sizeof(float));
     std::memcpy(&action_[i * kAction], s.action, kAction * sizeof(float));
     reward_[i] = s.reward;
@@ -136,6 +145,7 @@ class Replay {
         const std::size_t src = (start + static_cast<std::size_t>(t)) % cap_;
         const std::size_t dst = static_cast<std::size_t>(t) * B + static_cast<std::size_t>(b);
         if (kImage > 0) std::memcpy(&out.image[dst * kImage], &image_[src * kImage], kImage);
+        if (kVec > 0) std::memcpy(&out.vec[dst * kVec], &vec_[src * kVec], kVec * sizeof(float));
         if (kPriv > 0) std::memcpy(&out.priv[dst * kPriv], &priv_[src * kPriv], kPriv * sizeof(float));
         std::memcpy(&out.action[dst * kAction], &action_[src * kAction], kAction * sizeof(float));
         out.reward[dst] = reward_[src];
@@ -150,11 +160,13 @@ class Replay {
   /// Serialises the whole ring (for checkpoints, so a resumed run continues
   /// with the same data). Layout: header then raw arrays.
   void write(std::ostream& os) const {
-    const std::uint64_t hdr[7] = {kMagic, static_cast<std::uint64_t>(kImage), static_cast<std::uint64_t>(kPriv),
-                                  static_cast<std::uint64_t>(kAction), cap_, size_, head_};
+    const std::uint64_t hdr[8] = {kMagic, static_cast<std::uint64_t>(kImage), static_cast<std::uint64_t>(kVec),
+                                  static_cast<std::uint64_t>(kPriv), static_cast<std::uint64_t>(kAction),
+                                  cap_, size_, head_};
     os.write(reinterpret_cast<const char*>(hdr), sizeof(hdr));
     os.write(reinterpret_cast<const char*>(&total_), sizeof(total_));
     put(os, image_);
+    put(os, vec_);
     put(os, priv_);
     put(os, action_);
     put(os, reward_);
@@ -167,20 +179,22 @@ class Replay {
   /// record sizes and capacity; on any mismatch or short read this object is
   /// left unchanged and pig::Error names the problem.
   void read(std::istream& is) {
-    std::uint64_t hdr[7];
+    std::uint64_t hdr[8];
     is.read(reinterpret_cast<char*>(hdr), sizeof(hdr));
     PIG_CHECK(is.good(), "Replay::read: truncated header");
     PIG_CHECK(hdr[0] == kMagic, "Replay::read: not a replay block (bad magic)");
-    PIG_CHECK(hdr[1] == kImage && hdr[2] == kPriv && hdr[3] == kAction, "Replay::read: record sizes differ (image ",
-              hdr[1], " priv ", hdr[2], " action ", hdr[3], " vs ", kImage, " ", kPriv, " ", kAction, ")");
-    PIG_CHECK(hdr[4] == cap_, "Replay::read: capacity differs (", hdr[4], " vs ", cap_, ")");
-    PIG_CHECK(hdr[5] <= cap_ && hdr[6] < cap_, "Replay::read: corrupt size/head");
+    PIG_CHECK(hdr[1] == kImage && hdr[2] == kVec && hdr[3] == kPriv && hdr[4] == kAction,
+              "Replay::read: record sizes differ (image ", hdr[1], " vec ", hdr[2], " priv ", hdr[3], " action ",
+              hdr[4], " vs ", kImage, " ", kVec, " ", kPriv, " ", kAction, ")");
+    PIG_CHECK(hdr[5] == cap_, "Replay::read: capacity differs (", hdr[5], " vs ", cap_, ")");
+    PIG_CHECK(hdr[6] <= cap_ && hdr[7] < cap_, "Replay::read: corrupt size/head");
     std::uint64_t total = 0;
     is.read(reinterpret_cast<char*>(&total), sizeof(total));
     // Read into fresh arrays first so a short read leaves *this untouched.
     std::vector<std::uint8_t> image(image_.size()), flags(flags_.size());
-    std::vector<float> priv(priv_.size()), action(action_.size()), reward(reward_.size()), cost(cost_.size());
+    std::vector<float> vec(vec_.size()), priv(priv_.size()), action(action_.size()), reward(reward_.size()), cost(cost_.size());
     get(is, image);
+    get(is, vec);
     get(is, priv);
     get(is, action);
     get(is, reward);
@@ -188,13 +202,14 @@ class Replay {
     get(is, flags);
     PIG_CHECK(is.good(), "Replay::read: truncated data");
     image_.swap(image);
+    vec_.swap(vec);
     priv_.swap(priv);
     action_.swap(action);
     reward_.swap(reward);
     cost_.swap(cost);
     flags_.swap(flags);
-    size_ = hdr[5];
-    head_ = hdr[6];
+    size_ = hdr[6];
+    head_ = hdr[7];
     total_ = total;
   }
 
@@ -213,7 +228,7 @@ class Replay {
   std::size_t size_ = 0, head_ = 0;
   std::uint64_t total_ = 0;
   std::vector<std::uint8_t> image_;
-  std::vector<float> priv_, action_, reward_, cost_;
+  std::vector<float> vec_, priv_, action_, reward_, cost_;
   std::vector<std::uint8_t> flags_;
 };
 
