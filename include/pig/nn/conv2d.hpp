@@ -1,0 +1,291 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// Conv2D<S, H, W, Cin, Cout>: kernel 4, stride 2, SAME padding, no bias, on
+/// channels-last images (algo.md §2, the stages of `ImageEncoderResnet`).
+///
+/// Layout. An image is one column of H*W*Cin scalars in (h, w, c) order,
+/// channel fastest; a batch is B such columns. The output has (H/2)*(W/2)*Cout
+/// rows in the same order. Read as a matrix, a batch of B output columns is a
+/// (Cout x (H/2)(W/2)B) column-major matrix: one column per output pixel.
+///
+/// Padding. TF/JAX SAME for kernel 4, stride 2 and even sizes: total padding
+/// (H/2 - 1)*2 + 4 - H = 2, split 1 before and 1 after, so output pixel (i, j)
+/// reads input rows 2i-1 .. 2i+2 and columns 2j-1 .. 2j+2, zero outside:
+///
+///     y[i,j,o] = sum_{kh,kw,c} w[o, (kh*4 + kw)*Cin + c] * x[2i-1+kh, 2j-1+kw, c]
+///
+/// Convolution as GEMM (gradients.md §5). im2col gathers, for every output
+/// pixel, its 4x4xCin patch into a column of K = 16*Cin scalars; because the
+/// image is channels-last, each of the 4 patch rows is one contiguous run of
+/// 4*Cin input scalars. Then, for a block of Nb images,
+///
+///     Y (Cout x P*Nb) = W (Cout x K) * X_col (K x P*Nb)          P = (H/2)(W/2)
+///
+/// writes the output in its final layout (no transpose). The batch is cut into
+/// blocks so that X_col (at most kPatchBytes) stays in cache between im2col and
+/// the GEMM. The kernel layout (Cout x K), K = (kh, kw, cin), is JAX's HWIO
+/// kernel read in row-major order, so checkpoints map without a transpose.
+///
+/// Follows the contract of layer.hpp. Cache<B> is forward's im2col scratch
+/// (one batch block); Workspace<B> is backward's (im2col is recomputed there:
+/// cheaper than keeping 4x the input per image for the whole batch).
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <type_traits>
+
+#include "pig/core/gemm.hpp"
+#include "pig/core/rng.hpp"
+#include "pig/core/tensor.hpp"
+#include "pig/nn/layer.hpp"
+
+namespace pig::nn {
+
+namespace detail {
+
+/// Target size of one im2col block: about half of a 1 MiB L2, so the patch
+/// matrix and the GEMM's packed panels stay in cache together.
+inline constexpr int kPatchBytes = 512 * 1024;
+
+/// Images per batch block for a patch matrix of `per_image` scalars per image.
+template <class S>
+constexpr int block_images(int per_image, int batch) {
+  const int n = kPatchBytes / (per_image * static_cast<int>(sizeof(S)));
+  return n < 1 ? 1 : (n > batch ? batch : n);
+}
+
+/// Calls f(std::integral_constant<int, N>{}, first) for consecutive blocks of
+/// Nb columns out of B, the last block holding the remainder B % Nb.
+template <int B, int Nb, class F>
+void for_each_block(F&& f) {
+  static_assert(Nb > 0 && Nb <= B, "for_each_block: the block must hold 1..B columns.");
+  constexpr int full = B / Nb, tail = B % Nb;
+  for (int k = 0; k < full; ++k) f(std::integral_constant<int, Nb>{}, k * Nb);
+  if constexpr (tail > 0) f(std::integral_constant<int, tail>{}, full * Nb);
+}
+
+/// Calls f(std::integral_constant<int, I>{}) for I = Begin .. End-1 (or in
+/// reverse when Reverse), for walking the differently typed stages of a chain.
+template <int Begin, int End, bool Reverse = false, class F>
+void static_for(F&& f) {
+  if constexpr (Begin < End) {
+    if constexpr (Reverse) {
+      f(std::integral_constant<int, End - 1>{});
+      static_for<Begin, End - 1, true>(f);
+    } else {
+      f(std::integral_constant<int, Begin>{});
+      static_for<Begin + 1, End, false>(f);
+    }
+  }
+}
+
+/// A fixed-size matrix type that is valid for every shape (row vectors must be
+/// row-major in Eigen).
+template <class S, int R, int C>
+using Mat = Eigen::Matrix<S, R, C, (R == 1 && C != 1) ? Eigen::RowMajor : Eigen::ColMajor>;
+
+/// Reads the contiguous storage of a column-major operand as an (R x C) matrix
+/// (e.g. a batch of HWC images as a (channels x pixels) matrix).
+template <int R, int C, class D>
+Eigen::Map<const Mat<typename D::Scalar, R, C>> view_as(const Eigen::MatrixBase<D>& m) {
+  static_assert(D::RowsAtCompileTime * D::ColsAtCompileTime == R * C, "view_as: the number of entries must match.");
+  static_assert(static_cast<int>(Eigen::internal::traits<D>::Flags & Eigen::DirectAccessBit) != 0,
+                "view_as: the operand needs direct storage access (a Map or a block of whole columns).");
+  eigen_assert(m.innerStride() == 1 && (m.cols() == 1 || m.outerStride() == m.rows()));
+  return Eigen::Map<const Mat<typename D::Scalar, R, C>>(m.derived().data());
+}
+
+/// Writable form of view_as.
+template <int R, int C, class D>
+Eigen::Map<Mat<typename D::Scalar, R, C>> view_as_mut(const Eigen::MatrixBase<D>& m) {
+  static_assert(D::RowsAtCompileTime * D::ColsAtCompileTime == R * C, "view_as: the number of entries must match.");
+  static_assert(static_cast<int>(Eigen::internal::traits<D>::Flags & Eigen::DirectAccessBit) != 0,
+                "view_as: the operand needs direct storage access (a Map or a block of whole columns).");
+  eigen_assert(m.innerStride() == 1 && (m.cols() == 1 || m.outerStride() == m.rows()));
+  return Eigen::Map<Mat<typename D::Scalar, R, C>>(pig::out(m).data());
+}
+
+/// The patch geometry of a kernel-4, stride-2 convolution with one pixel of
+/// zero padding on each side, on one (H, W, C) channels-last image. Patch
+/// (i, j), i < H/2, j < W/2, is a column of K = 16*C scalars with entry
+/// (kh*4 + kw)*C + c equal to x[2i-1+kh, 2j-1+kw, c] (0 outside the image).
+/// Conv2D gathers with it; ConvTranspose2D scatters with it on its output.
+template <class S, int H, int W, int C>
+struct K4S2Patches {
+  static_assert(H % 2 == 0 && W % 2 == 0 && H >= 2 && W >= 2, "kernel 4 stride 2 SAME needs even image sizes.");
+  static constexpr int Ho = H / 2, Wo = W / 2, P = Ho * Wo, K = 16 * C, image_size = H * W * C;
+
+  /// col (K x P) = patches of x (image_size), every entry written.
+  static void im2col(const S* x, S* col) {
+    for (int i = 0; i < Ho; ++i)
+      for (int j = 0; j < Wo; ++j) {
+        S* dst = col + static_cast<std::ptrdiff_t>(i * Wo + j) * K;
+        // Columns 2j-1 .. 2j+2 clipped to the image: kw in [kw0, kw1).
+        const int kw0 = j == 0 ? 1 : 0, kw1 = j == Wo - 1 ? 3 : 4;
+        for (int kh = 0; kh < 4; ++kh, dst += 4 * C) {
+          const int h = 2 * i - 1 + kh;
+          if (h < 0 || h >= H) {
+            std::fill(dst, dst + 4 * C, S(0));
+            continue;
+          }
+          const S* src = x + static_cast<std::ptrdiff_t>(h * W + 2 * j - 1 + kw0) * C;
+          if (kw0 == 0 && kw1 == 4) {
+            std::copy(src, src + 4 * C, dst);
+          } else {
+            std::fill(dst, dst + kw0 * C, S(0));
+            std::copy(src, src + (kw1 - kw0) * C, dst + kw0 * C);
+            std::fill(dst + kw1 * C, dst + 4 * C, S(0));
+          }
+        }
+      }
+  }
+
+  /// x (image_size) += the adjoint of im2col applied to col (K x P): every
+  /// patch entry is added back to the pixel it was read from; padding drops.
+  static void col2im_add(const S* col, S* x) {
+    for (int i = 0; i < Ho; ++i)
+      for (int j = 0; j < Wo; ++j) {
+        const S* src = col + static_cast<std::ptrdiff_t>(i * Wo + j) * K;
+        const int kw0 = j == 0 ? 1 : 0, kw1 = j == Wo - 1 ? 3 : 4;
+        for (int kh = 0; kh < 4; ++kh, src += 4 * C) {
+          const int h = 2 * i - 1 + kh;
+          if (h < 0 || h >= H) continue;
+          S* dst = x + static_cast<std::ptrdiff_t>(h * W + 2 * j - 1 + kw0) * C;
+          const S* s = src + kw0 * C;
+          const int n = (kw1 - kw0) * C;
+          for (int t = 0; t < n; ++t) dst[t] += s[t];
+        }
+      }
+  }
+};
+
+}  // namespace detail
+
+template <class S, int H, int W, int Cin, int Cout>
+struct Conv2D {
+  static_assert(Cin > 0 && Cout > 0, "Conv2D: channel counts must be positive.");
+  using Scalar = S;
+  using Geometry = detail::K4S2Patches<S, H, W, Cin>;
+  static constexpr int Ho = H / 2, Wo = W / 2;
+  static constexpr int P = Geometry::P;  ///< output pixels per image
+  static constexpr int K = Geometry::K;  ///< patch length 16 * Cin
+  static constexpr int in_size = H * W * Cin;
+  static constexpr int out_size = P * Cout;
+  static constexpr int in_channels = Cin, out_channels = Cout;
+
+  /// Images per im2col block for a batch of B.
+  template <int B>
+  static constexpr int block = detail::block_images<S>(K * P, B);
+
+  struct Params {
+    using Scalar = S;
+    Tensor<S, Cout, K> w;  // (cout, 16 cin), column (kh*4 + kw)*cin + c
+    template <class F>
+    void each(F&& f) {
+      f("w", w);
+    }
+  };
+  struct Grads : Params {};
+  /// Forward's scratch: the patch matrix of one batch block.
+  template <int B>
+  struct Cache {
+    using Scalar = S;
+    Tensor<S, K, P * block<B>> col;  // (16 cin, pixels * block images) im2col
+    template <class F>
+    void each(F&& f) {
+      f("col", col);
+    }
+  };
+  /// Backward's scratch: the patch matrix of one block, then its gradient.
+  template <int B>
+  struct Workspace : Cache<B> {};
+
+  /// Truncated-normal fan-avg kernel (DreamerV3 2023 `winit: normal`), fans
+  /// of the 4x4 kernel: fan_in = 16 Cin, fan_out = 16 Cout (algo.md §1).
+  static void init(Params& p, Rng& rng, double scale = 1) { init_normal_fan_avg(p.w, K, 16 * Cout, scale, rng); }
+
+  /// y = conv(x), x: (in_size x B), y: (out_size x B), overwritten.
+  template <class X, class Y, int CB>
+  static void forward(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<Y>& y, Cache<CB>& c) {
+    constexpr int B = check_shapes<X, Y>();
+    constexpr int Nb = block<B>;
+    static_assert(Nb <= block<CB>, "Conv2D::forward: the cache was sized for smaller batch blocks.");
+    detail::for_each_block<B, Nb>([&](auto n_, int b0) {
+      constexpr int N = decltype(n_)::value;
+      Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> col(c.col.data);
+      gather<N>(x.template middleCols<N>(b0), col);
+      //   Y_blk (cout x P N) = W (cout x K) * col (K x P N)
+      gemm(detail::view_as_mut<Cout, P * N>(out(y).template middleCols<N>(b0)), p.w.map(), col);
+    });
+  }
+
+  /// Backward of y = conv(x) given dy:
+  ///
+  ///     dW += dY * col^T             (cout x K) = (cout x P B) (P B x K)
+  ///     dx += col2im(W^T * dY)       (K x P B) scattered back onto the pixels
+  ///
+  /// dx and g accumulate; either may be pig::nn::skip (the encoder's first
+  /// stage skips dx: no gradient flows into the image).
+  template <class X, class DY, class DX, class G, int CB>
+  static void backward(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<DY>& dy,
+                       const DX& dx, G& g, Workspace<CB>& ws) {
+    constexpr int B = check_shapes<X, DY>();
+    constexpr int Nb = block<B>;
+    static_assert(Nb <= block<CB>, "Conv2D::backward: the workspace was sized for smaller batch blocks.");
+    if constexpr (!is_skip_v<DX>)
+      static_assert(DX::RowsAtCompileTime == in_size && DX::ColsAtCompileTime == B,
+                    "Conv2D::backward: dx must have the shape of x (in_size x batch).");
+    if constexpr (!is_skip_v<G>)
+      static_assert(std::is_same_v<G, Grads>, "Conv2D::backward: g must be this layer's Grads or pig::nn::skip.");
+    detail::for_each_block<B, Nb>([&](auto n_, int b0) {
+      constexpr int N = decltype(n_)::value;
+      Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> col(ws.col.data);
+      const auto dY = detail::view_as<Cout, P * N>(dy.template middleCols<N>(b0));
+      if constexpr (!is_skip_v<G>) {
+        gather<N>(x.template middleCols<N>(b0), col);
+        gemm(g.w.map(), dY, col.transpose(), S(1), S(1));
+      }
+      if constexpr (!is_skip_v<DX>) {
+        gemm(col, p.w.map().transpose(), dY);
+        scatter_add<N>(col, out(dx).template middleCols<N>(b0));
+      }
+    });
+  }
+
+  /// The uniform-contract form (layer.hpp): y is not needed.
+  template <class X, class Y, class DY, class DX, class G, int CB>
+  static void backward(const Params& p, const Cache<CB>&, Workspace<CB>& ws, const Eigen::MatrixBase<X>& x,
+                       const Eigen::MatrixBase<Y>&, const Eigen::MatrixBase<DY>& dy, const DX& dx, G& g) {
+    backward(p, x, dy, dx, g, ws);
+  }
+
+  /// col (K x P N) = im2col of N images.
+  template <int N, class X, class Col>
+  static void gather(const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<Col>& col) {
+    for (int b = 0; b < N; ++b)
+      Geometry::im2col(x.derived().data() + static_cast<std::ptrdiff_t>(b) * x.outerStride(),
+                       out(col).data() + static_cast<std::ptrdiff_t>(b) * K * P);
+  }
+  /// dx (in_size x N) += col2im(col).
+  template <int N, class Col, class DX>
+  static void scatter_add(const Eigen::MatrixBase<Col>& col, const Eigen::MatrixBase<DX>& dx) {
+    for (int b = 0; b < N; ++b)
+      Geometry::col2im_add(col.derived().data() + static_cast<std::ptrdiff_t>(b) * K * P,
+                           out(dx).data() + static_cast<std::ptrdiff_t>(b) * dx.outerStride());
+  }
+
+ private:
+  template <class X, class Y>
+  static constexpr int check_shapes() {
+    static_assert(std::is_same_v<typename X::Scalar, S> && std::is_same_v<typename Y::Scalar, S>,
+                  "Conv2D: operands must have the layer's scalar type.");
+    static_assert(X::RowsAtCompileTime == in_size, "Conv2D: the input must have H*W*Cin rows.");
+    static_assert(Y::RowsAtCompileTime == out_size, "Conv2D: the output must have (H/2)*(W/2)*Cout rows.");
+    static_assert(int(X::ColsAtCompileTime) == int(Y::ColsAtCompileTime) && X::ColsAtCompileTime != Eigen::Dynamic,
+                  "Conv2D: input and output must have the same compile-time batch (column count).");
+    return X::ColsAtCompileTime;
+  }
+};
+
+}  // namespace pig::nn

@@ -1,0 +1,173 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// ConvTranspose2D<S, H, W, Cin, Cout, Bias>: kernel 4, stride 2, SAME, on
+/// channels-last images; (H, W, Cin) -> (2H, 2W, Cout) (algo.md §2, the
+/// stages of `ImageDecoderResnet`).
+///
+/// Padding. JAX `lax.conv_transpose(x, k, (2, 2), 'SAME')` (Haiku
+/// Conv2DTranspose, transpose_kernel=False) dilates x by 2 and pads it by
+/// (2, 2) per axis (pad_len = k + s - 2 = 4, split ceil/floor), then runs a
+/// stride-1 correlation with the 4x4 kernel, so out = 2 * in. Written as a
+/// scatter, input pixel i adds into output pixels o = 2i + 2 - k, k = 0..3.
+/// We index our kernel taps by t = 3 - k, i.e.
+///
+///     y[2i-1+th, 2j-1+tw, o] += sum_c w[(th*4 + tw)*Cout + o, c] * x[i, j, c]   (+ b[o])
+///
+/// dropping outputs outside [0, 2H) x [0, 2W). Our tap (th, tw) is JAX's
+/// kernel entry (3-th, 3-tw) (flipped on both spatial axes); the scatter is
+/// exactly the adjoint of Conv2D's SAME gather on the (2H, 2W) output grid,
+/// which is how TF's conv2d_transpose defines it (no flip there).
+///
+/// As GEMM (gradients.md §5), for a block of Nb images with P = H*W input pixels:
+///
+///     Q (16 Cout x P Nb) = Wt (16 Cout x Cin) * X (Cin x P Nb)
+///     Y = col2im(Q)                     (the Conv2D patch geometry on the output)
+///
+/// and backward is the mirror image: Q = im2col(dY), dWt += Q X^T, dX += Wt^T Q.
+/// Follows the contract of layer.hpp; Cache<B> and Workspace<B> are the Q
+/// scratch of one batch block (forward, backward).
+
+#include <Eigen/Core>
+#include <type_traits>
+
+#include "pig/core/gemm.hpp"
+#include "pig/core/rng.hpp"
+#include "pig/core/tensor.hpp"
+#include "pig/nn/conv2d.hpp"
+#include "pig/nn/layer.hpp"
+
+namespace pig::nn {
+
+template <class S, int H, int W, int Cin, int Cout, bool Bias = false>
+struct ConvTranspose2D {
+  static_assert(H > 0 && W > 0 && Cin > 0 && Cout > 0, "ConvTranspose2D: sizes must be positive.");
+  using Scalar = S;
+  /// Patch geometry on the (2H, 2W, Cout) output: patch (i, j) <-> input pixel (i, j).
+  using Geometry = detail::K4S2Patches<S, 2 * H, 2 * W, Cout>;
+  static constexpr int P = H * W;        ///< input pixels per image
+  static constexpr int K = Geometry::K;  ///< 16 * Cout
+  static constexpr int in_size = H * W * Cin;
+  static constexpr int out_size = 4 * H * W * Cout;
+  static constexpr int in_channels = Cin, out_channels = Cout;
+  static constexpr bool has_bias = Bias;
+
+  /// Images per block of the Q scratch for a batch of B.
+  template <int B>
+  static constexpr int block = detail::block_images<S>(K * P, B);
+
+  struct Params {
+    using Scalar = S;
+    Tensor<S, K, Cin> w;  // (16 cout, cin), row (th*4 + tw)*cout + o
+    Tensor<S, Cout> b;    // (cout); unbound and unused when !Bias
+    template <class F>
+    void each(F&& f) {
+      f("w", w);
+      if constexpr (Bias) f("b", b);
+    }
+  };
+  struct Grads : Params {};
+  template <int B>
+  struct Cache {
+    using Scalar = S;
+    Tensor<S, K, P * block<B>> q;  // (16 cout, pixels * block images) patch-space output
+    template <class F>
+    void each(F&& f) {
+      f("q", q);
+    }
+  };
+  template <int B>
+  struct Workspace : Cache<B> {};
+
+  /// Hidden stages: truncated-normal fan-avg (fan_in 16 Cin, fan_out 16 Cout), b = 0.
+  static void init(Params& p, Rng& rng, double scale = 1) {
+    init_normal_fan_avg(p.w, 16 * Cin, K, scale, rng);
+    if constexpr (Bias) p.b.flat().setZero();
+  }
+  /// The decoder's output stage: uniform fan-avg times outscale (algo.md §2), b = 0.
+  static void init_output(Params& p, Rng& rng, double outscale = 1) {
+    init_uniform_fan_avg(p.w, 16 * Cin, K, outscale, rng);
+    if constexpr (Bias) p.b.flat().setZero();
+  }
+
+  /// y = conv_transpose(x) (+ b), x: (in_size x B), y: (out_size x B), overwritten.
+  template <class X, class Y, int CB>
+  static void forward(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<Y>& y_, Cache<CB>& c) {
+    constexpr int B = check_shapes<X, Y>();
+    constexpr int Nb = block<B>;
+    static_assert(Nb <= block<CB>, "ConvTranspose2D::forward: the cache was sized for smaller batch blocks.");
+    Y& y = out(y_);
+    detail::for_each_block<B, Nb>([&](auto n_, int b0) {
+      constexpr int N = decltype(n_)::value;
+      Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> q(c.q.data);
+      //   Q (16 cout x P N) = Wt (16 cout x cin) * X (cin x P N)
+      gemm(q, p.w.map(), detail::view_as<Cin, P * N>(x.template middleCols<N>(b0)));
+      auto yb = detail::view_as_mut<Cout, 4 * P * N>(y.template middleCols<N>(b0));
+      if constexpr (Bias)
+        yb.colwise() = p.b.map();
+      else
+        yb.setZero();
+      for (int b = 0; b < N; ++b)
+        Geometry::col2im_add(q.data() + static_cast<std::ptrdiff_t>(b) * K * P,
+                             y.data() + static_cast<std::ptrdiff_t>(b0 + b) * y.outerStride());
+    });
+  }
+
+  /// Backward given dy, per block with Q = im2col(dY):
+  ///
+  ///     dWt += Q X^T      (16 cout x cin) = (16 cout x P B) (P B x cin)
+  ///     dX  += Wt^T Q     (cin x P B)
+  ///     db  += sum of dY over pixels and batch
+  ///
+  /// dx and g accumulate; either may be pig::nn::skip.
+  template <class X, class DY, class DX, class G, int CB>
+  static void backward(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<DY>& dy,
+                       const DX& dx, G& g, Workspace<CB>& ws) {
+    constexpr int B = check_shapes<X, DY>();
+    constexpr int Nb = block<B>;
+    static_assert(Nb <= block<CB>, "ConvTranspose2D::backward: the workspace was sized for smaller batch blocks.");
+    if constexpr (!is_skip_v<DX>)
+      static_assert(DX::RowsAtCompileTime == in_size && DX::ColsAtCompileTime == B,
+                    "ConvTranspose2D::backward: dx must have the shape of x (in_size x batch).");
+    if constexpr (!is_skip_v<G>)
+      static_assert(std::is_same_v<G, Grads>,
+                    "ConvTranspose2D::backward: g must be this layer's Grads or pig::nn::skip.");
+    if constexpr (is_skip_v<DX> && is_skip_v<G>) return;
+    detail::for_each_block<B, Nb>([&](auto n_, int b0) {
+      constexpr int N = decltype(n_)::value;
+      Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> q(ws.q.data);
+      for (int b = 0; b < N; ++b)
+        Geometry::im2col(dy.derived().data() + static_cast<std::ptrdiff_t>(b0 + b) * dy.outerStride(),
+                         q.data() + static_cast<std::ptrdiff_t>(b) * K * P);
+      if constexpr (!is_skip_v<G>) {
+        const auto xm = detail::view_as<Cin, P * N>(x.template middleCols<N>(b0));
+        gemm(g.w.map(), q, xm.transpose(), S(1), S(1));
+        if constexpr (Bias) g.b.map() += detail::view_as<Cout, 4 * P * N>(dy.template middleCols<N>(b0)).rowwise().sum();
+      }
+      if constexpr (!is_skip_v<DX>)
+        gemm(detail::view_as_mut<Cin, P * N>(out(dx).template middleCols<N>(b0)), p.w.map().transpose(), q, S(1),
+             S(1));
+    });
+  }
+
+  /// The uniform-contract form (layer.hpp): y is not needed.
+  template <class X, class Y, class DY, class DX, class G, int CB>
+  static void backward(const Params& p, const Cache<CB>&, Workspace<CB>& ws, const Eigen::MatrixBase<X>& x,
+                       const Eigen::MatrixBase<Y>&, const Eigen::MatrixBase<DY>& dy, const DX& dx, G& g) {
+    backward(p, x, dy, dx, g, ws);
+  }
+
+ private:
+  template <class X, class Y>
+  static constexpr int check_shapes() {
+    static_assert(std::is_same_v<typename X::Scalar, S> && std::is_same_v<typename Y::Scalar, S>,
+                  "ConvTranspose2D: operands must have the layer's scalar type.");
+    static_assert(X::RowsAtCompileTime == in_size, "ConvTranspose2D: the input must have H*W*Cin rows.");
+    static_assert(Y::RowsAtCompileTime == out_size, "ConvTranspose2D: the output must have 2H*2W*Cout rows.");
+    static_assert(int(X::ColsAtCompileTime) == int(Y::ColsAtCompileTime) && X::ColsAtCompileTime != Eigen::Dynamic,
+                  "ConvTranspose2D: input and output must have the same compile-time batch (column count).");
+    return X::ColsAtCompileTime;
+  }
+};
+
+}  // namespace pig::nn

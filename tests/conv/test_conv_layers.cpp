@@ -1,0 +1,226 @@
+// SPDX-License-Identifier: MIT
+// Conv2D, ConvTranspose2D and ChannelNorm: forward against naive loops written
+// from the definitions (conv_reference.hpp), backward against central
+// differences in double.
+
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include "conv_reference.hpp"
+#include "gradcheck.hpp"
+#include "pig/core/tensor_set.hpp"
+#include "pig/nn/channel_norm.hpp"
+#include "pig/nn/conv2d.hpp"
+#include "pig/nn/conv_transpose2d.hpp"
+
+namespace {
+
+using pig::Bound;
+using pig::Tensor;
+
+/// Input, output and their gradients of one layer call.
+template <class S, int In, int Out, int B>
+struct IO {
+  using Scalar = S;
+  Tensor<S, In, B> x, dx;
+  Tensor<S, Out, B> y, dy;
+  template <class F>
+  void each(F&& f) {
+    f("x", x);
+    f("dx", dx);
+    f("y", y);
+    f("dy", dy);
+  }
+};
+
+template <class S>
+double tol_for() {
+  return sizeof(S) == 4 ? 2e-5 : 1e-11;
+}
+
+/// Largest |a - b| / (1 + |b|) over the batch's images.
+template <class S, int R, int B>
+double max_err(const Tensor<S, R, B>& y, int b, const std::vector<double>& ref) {
+  double worst = 0;
+  for (int i = 0; i < R; ++i) worst = std::max(worst, std::abs(double(y(i, b)) - ref[i]) / (1 + std::abs(ref[i])));
+  return worst;
+}
+
+template <class S, int H, int W, int Cin, int Cout, int B>
+void check_conv_forward() {
+  using L = pig::nn::Conv2D<S, H, W, Cin, Cout>;
+  auto p = std::make_unique<Bound<typename L::Params>>();
+  auto io = std::make_unique<Bound<IO<S, L::in_size, L::out_size, B>>>();
+  auto c = std::make_unique<Bound<typename L::template Cache<B>>>();
+  pig::Rng rng(H * 1000 + W * 100 + Cin * 10 + Cout + B);
+  pig::test::fill_uniform(p->set.w.data, p->set.w.size, rng);
+  pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng);
+  io->set.y.flat().setConstant(S(1e30));  // forward must overwrite every entry
+  L::forward(p->set, io->set.x.map(), io->set.y.map(), c->set);
+  const auto& w = p->set.w;
+  for (int b = 0; b < B; ++b) {
+    std::vector<double> x(io->set.x.data + b * L::in_size, io->set.x.data + (b + 1) * L::in_size);
+    const auto ref = pig::test::ref_conv_same(x.data(), H, W, Cin, Cout, 4, 2, [&](int o, int kh, int kw, int ci) {
+      return double(w(o, (kh * 4 + kw) * Cin + ci));
+    });
+    REQUIRE(ref.size() == std::size_t(L::out_size));
+    CHECK(max_err(io->set.y, b, ref) < tol_for<S>() * 16 * Cin);
+  }
+}
+
+template <class S, int H, int W, int Cin, int Cout, bool Bias, int B>
+void check_conv_transpose_forward() {
+  using L = pig::nn::ConvTranspose2D<S, H, W, Cin, Cout, Bias>;
+  auto p = std::make_unique<Bound<typename L::Params>>();
+  auto io = std::make_unique<Bound<IO<S, L::in_size, L::out_size, B>>>();
+  auto c = std::make_unique<Bound<typename L::template Cache<B>>>();
+  pig::Rng rng(H * 1000 + W * 100 + Cin * 10 + Cout + B + Bias);
+  pig::test::fill_uniform(p->set.w.data, p->set.w.size, rng);
+  std::vector<double> bias(Cout, 0.0);
+  if constexpr (Bias) {
+    pig::test::fill_uniform(p->set.b.data, Cout, rng);
+    for (int o = 0; o < Cout; ++o) bias[o] = double(p->set.b(o));
+  }
+  pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng);
+  io->set.y.flat().setConstant(S(1e30));
+  L::forward(p->set, io->set.x.map(), io->set.y.map(), c->set);
+  const auto& w = p->set.w;
+  for (int b = 0; b < B; ++b) {
+    std::vector<double> x(io->set.x.data + b * L::in_size, io->set.x.data + (b + 1) * L::in_size);
+    // Documented orientation: our tap (th, tw) = JAX kernel entry (3-th, 3-tw).
+    const auto ref = pig::test::ref_conv_transpose_jax(
+        x.data(), H, W, Cin, Cout, 4, 2,
+        [&](int kh, int kw, int ci, int o) { return double(w(((3 - kh) * 4 + (3 - kw)) * Cout + o, ci)); },
+        Bias ? bias.data() : nullptr);
+    REQUIRE(ref.size() == std::size_t(L::out_size));
+    CHECK(max_err(io->set.y, b, ref) < tol_for<S>() * 4 * Cin);
+  }
+}
+
+template <class S, int C, int P, bool Silu, int B>
+void check_norm_forward() {
+  using L = pig::nn::ChannelNorm<S, C, P, Silu>;
+  auto p = std::make_unique<Bound<typename L::Params>>();
+  auto io = std::make_unique<Bound<IO<S, L::in_size, L::out_size, B>>>();
+  auto c = std::make_unique<Bound<typename L::template Cache<B>>>();
+  pig::Rng rng(C * 10 + P);
+  pig::test::fill_uniform(p->set.scale.data, C, rng, 0.5, 1.5);
+  pig::test::fill_uniform(p->set.bias.data, C, rng);
+  pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng, -3, 3);
+  L::forward(p->set, io->set.x.map(), io->set.y.map(), c->set);
+  std::vector<double> ref(io->set.x.data, io->set.x.data + io->set.x.size), scale(C), bias(C);
+  for (int i = 0; i < C; ++i) scale[i] = double(p->set.scale(i)), bias[i] = double(p->set.bias(i));
+  pig::test::ref_channel_norm(ref, C, scale.data(), bias.data(), Silu);
+  double worst = 0;
+  for (int i = 0; i < io->set.y.size; ++i) worst = std::max(worst, std::abs(double(io->set.y.data[i]) - ref[i]));
+  CHECK(worst < (sizeof(S) == 4 ? 1e-5 : 1e-12));
+}
+
+/// Loss L = sum(r * y) with fixed random r = dy; checks dL/dparams and dL/dx.
+/// Convolutions are linear in w and x, so a large step eps is exact there and
+/// keeps rounding out of the difference quotient.
+template <class L, int B, class InitParams>
+void check_layer_gradients(InitParams&& init_params, std::uint64_t seed, double eps) {
+  using S = typename L::Scalar;
+  auto p = std::make_unique<Bound<typename L::Params>>();
+  auto g = std::make_unique<Bound<typename L::Grads>>();
+  auto io = std::make_unique<Bound<IO<S, L::in_size, L::out_size, B>>>();
+  auto c = std::make_unique<Bound<typename L::template Cache<B>>>();
+  auto ws = std::make_unique<Bound<typename L::template Workspace<B>>>();
+  pig::Rng rng(seed);
+  init_params(p->set, rng);
+  pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng);
+  pig::test::fill_uniform(io->set.dy.data, io->set.dy.size, rng);
+  auto loss = [&] {
+    L::forward(p->set, io->set.x.map(), io->set.y.map(), c->set);
+    return (io->set.y.flat().array() * io->set.dy.flat().array()).sum();
+  };
+  loss();
+  // Accumulation: start from a known non-zero dx and check it is added to.
+  io->set.dx.flat().setConstant(S(0.25));
+  L::backward(p->set, c->set, ws->set, io->set.x.map(), io->set.y.map(), io->set.dy.map(), io->set.dx.map(), g->set);
+  io->set.dx.flat().array() -= S(0.25);
+  const auto rp = pig::test::check_gradient(p->buffer.data(), g->buffer.data(), p->buffer.size(), loss, eps, 300, seed);
+  CHECK(rp.max_rel_error < 1e-6);
+  CHECK(rp.nonzero > rp.checked / 2);
+  const auto rx = pig::test::check_gradient(io->set.x.data, io->set.dx.data, io->set.x.size, loss, eps, 300, seed);
+  CHECK(rx.max_rel_error < 1e-6);
+  CHECK(rx.nonzero > rx.checked / 2);
+}
+
+}  // namespace
+
+TEST_CASE("conv2d: forward matches the naive SAME convolution") {
+  SUBCASE("3 -> 4 channels, 8x8, batch 1") { check_conv_forward<double, 8, 8, 3, 4, 1>(); }
+  SUBCASE("5 -> 8 channels, 6x10 (non-square), batch 3") { check_conv_forward<double, 6, 10, 5, 8, 3>(); }
+  SUBCASE("2 -> 3 channels, 2x2 (both borders in one patch)") { check_conv_forward<double, 2, 2, 2, 3, 3>(); }
+  SUBCASE("float 16 -> 8, 32x32, batch 3: one image per block") {
+    static_assert(pig::nn::Conv2D<float, 32, 32, 16, 8>::block<3> == 2, "expects a 2 + 1 block split");
+    check_conv_forward<float, 32, 32, 16, 8, 3>();
+  }
+  SUBCASE("float 16 -> 8, 16x16, batch 11: full blocks plus a tail") {
+    static_assert(pig::nn::Conv2D<float, 16, 16, 16, 8>::block<11> == 8, "expects an 8 + 3 block split");
+    check_conv_forward<float, 16, 16, 16, 8, 11>();
+  }
+  SUBCASE("float 3 -> 16, 64x64, batch 1 (the encoder's first stage)") { check_conv_forward<float, 64, 64, 3, 16, 1>(); }
+}
+
+TEST_CASE("conv_transpose2d: forward matches JAX conv_transpose SAME (dilate, pad 2, correlate)") {
+  SUBCASE("8 -> 3 channels, 4x4, bias, batch 1") { check_conv_transpose_forward<double, 4, 4, 8, 3, true, 1>(); }
+  SUBCASE("5 -> 4 channels, 3x5, no bias, batch 3") { check_conv_transpose_forward<double, 3, 5, 5, 4, false, 3>(); }
+  SUBCASE("2 -> 2 channels, 1x1, bias, batch 3") { check_conv_transpose_forward<double, 1, 1, 2, 2, true, 3>(); }
+  SUBCASE("float 32 -> 16, 8x8, no bias, batch 11: blocks plus a tail") {
+    static_assert(pig::nn::ConvTranspose2D<float, 8, 8, 32, 16>::block<11> == 8, "expects an 8 + 3 block split");
+    check_conv_transpose_forward<float, 8, 8, 32, 16, false, 11>();
+  }
+  SUBCASE("float 16 -> 3, 32x32, bias, batch 3 (the decoder's last stage)") {
+    check_conv_transpose_forward<float, 32, 32, 16, 3, true, 3>();
+  }
+}
+
+TEST_CASE("channel_norm: forward matches a naive LayerNorm over channels (+ SiLU)") {
+  SUBCASE("LN + SiLU, 6 channels") { check_norm_forward<double, 6, 5, true, 3>(); }
+  SUBCASE("LN only, 16 channels") { check_norm_forward<double, 16, 4, false, 1>(); }
+  SUBCASE("float LN + SiLU, 128 channels") { check_norm_forward<float, 128, 16, true, 3>(); }
+}
+
+TEST_CASE("conv2d: backward matches central differences (double)") {
+  using L = pig::nn::Conv2D<double, 6, 8, 3, 4>;
+  check_layer_gradients<L, 2>([](L::Params& p, pig::Rng& r) { pig::test::fill_uniform(p.w.data, p.w.size, r); }, 11, 1e-3);
+}
+
+TEST_CASE("conv2d: backward over several blocks and a tail (double, 32x32x16)") {
+  using L = pig::nn::Conv2D<double, 32, 32, 16, 2>;
+  static_assert(L::block<3> == 1, "double 32x32x16 patches are 512 KiB: one image per block");
+  check_layer_gradients<L, 3>([](L::Params& p, pig::Rng& r) { pig::test::fill_uniform(p.w.data, p.w.size, r); }, 12, 1e-3);
+}
+
+TEST_CASE("conv_transpose2d: backward matches central differences (double)") {
+  SUBCASE("with bias") {
+    using L = pig::nn::ConvTranspose2D<double, 3, 4, 5, 3, true>;
+    check_layer_gradients<L, 2>(
+        [](L::Params& p, pig::Rng& r) {
+          pig::test::fill_uniform(p.w.data, p.w.size, r);
+          pig::test::fill_uniform(p.b.data, p.b.size, r);
+        },
+        13, 1e-3);
+  }
+  SUBCASE("without bias") {
+    using L = pig::nn::ConvTranspose2D<double, 4, 4, 4, 6, false>;
+    check_layer_gradients<L, 3>([](L::Params& p, pig::Rng& r) { pig::test::fill_uniform(p.w.data, p.w.size, r); },
+                                14, 1e-3);
+  }
+}
+
+TEST_CASE("channel_norm: backward matches central differences (double)") {
+  auto init = [](auto& p, pig::Rng& r) {
+    pig::test::fill_uniform(p.scale.data, p.scale.size, r, 0.5, 1.5);
+    pig::test::fill_uniform(p.bias.data, p.bias.size, r);
+  };
+  SUBCASE("LN + SiLU") { check_layer_gradients<pig::nn::ChannelNorm<double, 8, 5, true>, 3>(init, 15, 1e-5); }
+  SUBCASE("LN only") { check_layer_gradients<pig::nn::ChannelNorm<double, 16, 3, false>, 1>(init, 16, 1e-5); }
+}
