@@ -197,3 +197,28 @@ TEST_CASE("mse and symlog-mse: literal values and gradients") {
     return v.dot(w);
   });
 }
+
+TEST_CASE("bernoulli and mse: float forward and backward allocate nothing") {
+  using M = Eigen::Matrix<float, 32, 16>;
+  using R = Eigen::Matrix<float, 1, 16>;
+  M x, t, dx = M::Zero(), m = M::Zero();
+  R loss = R::Zero(), ones = R::Ones();
+  pig::test::fill_uniform(x, 38, -3, 3);
+  pig::test::fill_uniform(t, 39, 0, 1);
+  auto run = [&] {
+    pig::Bernoulli<float>::loss(x, t, loss);
+    pig::Bernoulli<float>::loss_backward(x, t, ones, dx);
+    pig::Bernoulli<float>::mode(x, m);
+    pig::Bernoulli<float>::mean(x, m);
+    pig::Mse::loss(x, t, loss);
+    pig::Mse::backward(x, t, ones, dx);
+    pig::SymlogMse::loss(x, t, loss);
+    pig::SymlogMse::backward(x, t, ones, dx);
+    pig::SymlogMse::mean(x, m);
+  };
+  run();
+  pig::test::AllocScope scope;
+  run();
+  CHECK(scope.count() == 0);
+  CHECK(dx.allFinite());
+}

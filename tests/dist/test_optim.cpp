@@ -109,6 +109,15 @@ TEST_CASE("clip: global norm over all tensors, by hand") {
   CHECK(pig::clip_scale(5.0, 0.0) == 1.0);  // 0 disables clipping
 }
 
+TEST_CASE("clip: huge but finite float gradients do not overflow the norm") {
+  pig::Bound<Two<float>> g;
+  g.set.a(0) = 3e30f;
+  g.set.b(0) = 4e30f;  // squares overflow float, not double
+  CHECK(pig::global_norm(g.buffer) == doctest::Approx(5e30));
+  CHECK(pig::clip_by_global_norm(g.buffer, 1.0) == doctest::Approx(5e30));
+  CHECK(g.set.a(0) == doctest::Approx(0.6f));
+}
+
 TEST_CASE("adam: clipping applies before the moments") {
   pig::AdamConfig cfg;
   cfg.lr = 0.1;

@@ -63,6 +63,15 @@ TEST_CASE("two-hot: encoding vectors of algo.md §11") {
   for (int c = 0; c < 3; ++c) CHECK(t.col(c).sum() == doctest::Approx(1.0));
 }
 
+TEST_CASE("two-hot: a NaN target gives a NaN loss, not an edge bin") {
+  const Logits z = Logits::Zero();
+  Row loss = Row::Zero();
+  TH::loss(z, Row(0.0, std::nan(""), 1.0), loss);
+  CHECK(std::isfinite(loss(0)));
+  CHECK(std::isnan(loss(1)));
+  CHECK(std::isfinite(loss(2)));
+}
+
 TEST_CASE("two-hot: zero logits predict exactly 0, and the loss is ln 255") {
   Eigen::Matrix<float, 255, 4> zf = Eigen::Matrix<float, 255, 4>::Zero();
   Eigen::Matrix<float, 1, 4> mf = Eigen::Matrix<float, 1, 4>::Ones();

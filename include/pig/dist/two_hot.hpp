@@ -60,12 +60,19 @@ struct TwoHot {
   /// below = #(bins <= y) - 1, above = Bins - #(bins > y), clipped to the range;
   /// equal indices (outside the range) give weight 1 on that bin, otherwise
   /// w_below = |b_above - y| / (|b_below - y| + |b_above - y|).
+  /// A NaN x gives NaN weights (bins 0 and 0), so the NaN reaches the loss.
   static Encoding encode_one(S x) {
     const Vec& b = bins();
     const S y = symlog(x);
+    Encoding e;
+    if (std::isnan(y)) {
+      // Propagate NaN into the loss (and so into the gradients, where the
+      // optimizer rejects the step) rather than silently encoding an edge bin.
+      e.w_below = e.w_above = y;
+      return e;
+    }
     // #(bins <= y) is the upper bound of y in the sorted bins.
     const int ub = static_cast<int>(std::upper_bound(b.data(), b.data() + Bins, y) - b.data());
-    Encoding e;
     e.below = std::clamp(ub - 1, 0, Bins - 1);
     e.above = std::clamp(ub, 0, Bins - 1);
     if (e.below == e.above) {

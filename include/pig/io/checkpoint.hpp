@@ -102,20 +102,20 @@ struct DescReader {
   std::size_t n;
   std::size_t pos = 0;
   bool ok = true;
-  std::uint32_t u32() {
-    if (!ok || n - pos < 4) return ok = false, 0u;
-    pos += 4;
-    return get_u32(p + pos - 4);
+  /// True (and advances) when `k` more bytes are available; otherwise marks the read failed.
+  bool take(std::size_t k) {
+    if (!ok || n - pos < k) {
+      ok = false;
+      return false;
+    }
+    pos += k;
+    return true;
   }
-  std::uint64_t u64() {
-    if (!ok || n - pos < 8) return ok = false, 0ull;
-    pos += 8;
-    return get_u64(p + pos - 8);
-  }
+  std::uint32_t u32() { return take(4) ? get_u32(p + pos - 4) : 0u; }
+  std::uint64_t u64() { return take(8) ? get_u64(p + pos - 8) : 0u; }
   std::string str() {
     const std::uint32_t len = u32();
-    if (!ok || n - pos < len) return ok = false, std::string();
-    pos += len;
+    if (!take(len)) return {};
     return std::string(reinterpret_cast<const char*>(p + pos - len), len);
   }
 };
@@ -123,10 +123,15 @@ struct DescReader {
 }  // namespace detail
 
 /// A named list of objects saved to and loaded from one checkpoint file.
+/// It stores pointers: every registered object must outlive the Checkpoint and
+/// stay at its address (hold them in the same long-lived struct, as a trainer does).
 class Checkpoint {
  public:
+  /// First 8 bytes of every checkpoint file.
   static constexpr char kMagic[8] = {'P', 'I', 'G', 'C', 'K', 'P', 'T', '\0'};
+  /// The format version this build writes and reads.
   static constexpr std::uint32_t kVersion = 1;
+  /// Size of the fixed header before the layout description.
   static constexpr std::size_t kHeaderBytes = 40;
 
   /// Registers every tensor of a buffer (float or double) under `name`.

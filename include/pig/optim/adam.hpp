@@ -103,7 +103,9 @@ class AdamGroup {
     steps_ = 0;
   }
 
+  /// The group name used in error messages.
   const std::string& name() const { return name_; }
+  /// Hyper-parameters; may be changed between steps (e.g. a learning-rate schedule).
   AdamConfig& config() { return cfg_; }
   const AdamConfig& config() const { return cfg_; }
   /// First moments, same layout as the parameters.

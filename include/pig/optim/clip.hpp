@@ -7,8 +7,8 @@
 ///     norm = sqrt(sum_i g_i^2)  over every tensor of the group
 ///     g   <- g * max_norm / norm   when norm >= max_norm
 ///
-/// The norm is accumulated in double over float chunks, so a large group's sum
-/// keeps its precision. Buffer padding is zero and does not change the norm.
+/// The norm is accumulated in double, so a large group's sum keeps its
+/// precision and huge finite gradients do not overflow. Buffer padding is zero and does not change the norm.
 /// Nothing here allocates unless it throws.
 
 #include <Eigen/Core>
@@ -30,10 +30,11 @@ double global_norm(const TensorBuffer<S>& g) {
   const S* p = g.data();
   for (std::size_t i = 0; i < g.size(); i += chunk) {
     const std::size_t n = std::min(chunk, g.size() - i);
-    // Chunks are summed in S by Eigen's vectorised reduction, the chunk sums in double;
+    // Squares in double, so large finite gradients cannot overflow float to Inf;
     // a reduction over a Dynamic map allocates nothing.
-    acc += static_cast<double>(
-        Eigen::Map<const Eigen::Matrix<S, Eigen::Dynamic, 1>>(p + i, static_cast<Eigen::Index>(n)).squaredNorm());
+    acc += Eigen::Map<const Eigen::Matrix<S, Eigen::Dynamic, 1>>(p + i, static_cast<Eigen::Index>(n))
+               .template cast<double>()
+               .squaredNorm();
   }
   return std::sqrt(acc);
 }

@@ -38,6 +38,7 @@ class Ema {
 
   /// First call: slow = fast. Afterwards: slow = f fast + (1 - f) slow.
   void update(const Bound<Set, S>& fast) { update(fast.buffer); }
+  /// Same, from a raw buffer of the set's layout (checked by size).
   void update(const TensorBuffer<S>& fast) {
     if (updates_ == 0)
       slow_.buffer.copy_from(fast);
