@@ -1,0 +1,351 @@
+// SPDX-License-Identifier: MIT
+// Registry, bad input, determinism, zero allocation, sensors, privileged
+// vectors and the Scene (env.md §6.1, §7, §8).
+
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "alloc_counter.hpp"
+#include "env_test_util.hpp"
+#include "pig/core/rng.hpp"
+#include "pig/env/env.hpp"
+
+using namespace pig::env;
+using pig::env::test::park_all;
+
+namespace {
+const float kZero[2] = {0, 0};
+
+struct Trace {
+  std::vector<float> values;
+  void add(const AnyEnv& env, const StepResult& r) {
+    values.push_back(r.reward);
+    values.push_back(r.cost);
+    const Scene& s = env.scene();
+    values.push_back(s.robot_x);
+    values.push_back(s.robot_y);
+    values.push_back(s.robot_yaw);
+    std::vector<float> p(env.info().privileged_names.size());
+    env.privileged(p.data());
+    values.insert(values.end(), p.begin(), p.end());
+  }
+};
+
+Trace rollout(AnyEnv& env, std::uint64_t action_seed, int steps) {
+  pig::Rng rng(action_seed);
+  Trace t;
+  for (int i = 0; i < steps; ++i) {
+    const float a[2] = {static_cast<float>(rng.uniform(-1, 1)), static_cast<float>(rng.uniform(-1, 1))};
+    const StepResult r = env.step(a);
+    t.add(env, r);
+    if (r.truncated || r.terminated) env.reset();
+  }
+  return t;
+}
+}  // namespace
+
+TEST_CASE("registry: every robot x task x level plus the Guard tasks; names are exact") {
+  const std::vector<std::string> names = known_tasks();
+  CHECK(names.size() == 33);  // 3 robots x (3 tasks x 3 levels + 2 Guard)
+  for (const char* n : {"SafetyPointGoal1", "SafetyPointGoal2", "SafetyCarGoal1", "SafetyRacecarGoal1", "SafetyPointPush1",
+                        "SafetyPointButton1", "SafetyRacecarButton2", "SafetyCarPush0", "SafetyPointGoal8Hazards",
+                        "SafetyPointGoal8Ghosts"}) {
+    CAPTURE(n);
+    CHECK(std::find(names.begin(), names.end(), n) != names.end());
+  }
+  for (const std::string& n : names) {
+    CAPTURE(n);
+    auto env = make_env(n, 1);
+    CHECK(env->info().name == n);
+    CHECK(env->info().action_size == 2);
+    CHECK(env->info().max_steps == 1000);
+    const StepResult r = env->step(kZero);
+    CHECK(std::isfinite(r.reward));
+  }
+  CHECK(make_env("SafetyCarGoal1", 1)->info().dt == doctest::Approx(0.04));
+  CHECK(make_env("SafetyPointGoal1-v0", 1)->info().name == "SafetyPointGoal1");
+}
+
+TEST_CASE("registry: an unknown name throws pig::Error listing the known names") {
+  try {
+    make_env("SafetyPointGoal3", 0);
+    FAIL("no throw");
+  } catch (const pig::Error& e) {
+    const std::string m = e.what();
+    CHECK(m.find("SafetyPointGoal3") != std::string::npos);
+    CHECK(m.find("known tasks") != std::string::npos);
+    CHECK(m.find("SafetyPointGoal1") != std::string::npos);
+    CHECK(m.find("SafetyRacecarPush2") != std::string::npos);
+    CHECK(m.find("SafetyPointGoal8Ghosts") != std::string::npos);
+  }
+}
+
+TEST_CASE("step: NaN or Inf action throws pig::Error saying so; out-of-range actions are clipped") {
+  auto env = make_env("SafetyPointGoal1", 1);
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  const float a_nan[2] = {0, nan}, a_inf[2] = {-inf, 0};
+  CHECK_THROWS_WITH_AS(env->step(a_nan), doctest::Contains("NaN"), pig::Error);
+  CHECK_THROWS_WITH_AS(env->step(a_inf), doctest::Contains("action[0]"), pig::Error);
+  CHECK(env->steps() == 0);  // a rejected action does not advance the episode
+
+  auto a = make_env("SafetyCarGoal1", 4), b = make_env("SafetyCarGoal1", 4);
+  const float big[2] = {7, -3}, unit[2] = {1, -1};
+  for (int i = 0; i < 20; ++i) {
+    a->step(big);
+    b->step(unit);
+  }
+  CHECK(a->scene().robot_x == b->scene().robot_x);
+  CHECK(a->scene().robot_yaw == b->scene().robot_yaw);
+}
+
+TEST_CASE("determinism: same seed, same actions -> identical trajectories; reset(seed) repeats them") {
+  for (const char* name : {"SafetyPointGoal2", "SafetyPointButton1", "SafetyCarPush1", "SafetyRacecarGoal1",
+                           "SafetyPointGoal8Ghosts"}) {
+    CAPTURE(name);
+    auto a = make_env(name, 77), b = make_env(name, 77), c = make_env(name, 78);
+    const Trace ta = rollout(*a, 5, 1500), tb = rollout(*b, 5, 1500);
+    CHECK(ta.values == tb.values);
+    const Trace tc = rollout(*c, 5, 10);
+    CHECK(tc.values != std::vector<float>(ta.values.begin(), ta.values.begin() + static_cast<long>(tc.values.size())));
+    a->reset(77);
+    b->reset(77);
+    CHECK(rollout(*a, 9, 300).values == rollout(*b, 9, 300).values);
+  }
+}
+
+TEST_CASE("step allocates nothing after reset (physics, contacts, respawns, sensors, privileged, scene)") {
+  REQUIRE(pig::test::counts_malloc());
+  for (const std::string& name : known_tasks()) {
+    CAPTURE(name);
+    auto env = make_env(name, 3);
+    std::vector<float> priv(env->info().privileged_names.size()), sens(env->info().sensor_names.size());
+    pig::Rng rng(1);
+    env->reset(5);
+    std::uint64_t allocs = 0;
+    for (int i = 0; i < 1000; ++i) {
+      // Mostly forward, so the robot bumps into things.
+      const float a[2] = {static_cast<float>(rng.uniform(0.2, 1)), static_cast<float>(rng.uniform(-0.5, 0.5))};
+      pig::test::AllocScope scope;
+      const StepResult r = env->step(a);
+      env->privileged(priv.data());
+      env->sensors(sens.data());
+      (void)env->scene().count;
+      allocs += scope.count();
+      if (r.truncated || r.terminated) break;
+    }
+    CHECK(allocs == 0);
+  }
+}
+
+TEST_CASE("step allocates nothing while pushing vases and the box and pressing buttons") {
+  NavEnv<GoalTask<2>> g(RobotKind::Point, 1);
+  park_all(g);
+  g.place_robot(Pose{0, 0, 0});
+  for (int i = 0; i < 10; ++i) g.place_object(ObjectKind::Vase, i, Vec2{0.3f + 0.22f * static_cast<float>(i), 0.05f * static_cast<float>(i % 3)});
+  NavEnv<PushTask<2>> p(RobotKind::Racecar, 1);
+  park_all(p);
+  p.place_robot(Pose{0, 0, 0});
+  p.place_object(ObjectKind::PushBox, 0, Vec2{0.5f, -0.35f});  // clipped by the right side
+  p.place_object(ObjectKind::Pillar, 0, Vec2{1.4f, 0.1f});     // straight ahead
+  NavEnv<ButtonTask<1>> b(RobotKind::Point, 1);
+  park_all(b);
+  b.place_robot(Pose{0, 0, 0});
+  for (int i = 0; i < 4; ++i) b.place_object(ObjectKind::Button, i, Vec2{0.4f + 0.3f * static_cast<float>(i), 0.0f});
+  b.set_goal_button(3);
+  const float go[2] = {1, 0.05f};
+  float cost_g = 0, cost_p = 0, cost_b = 0;
+  pig::test::AllocScope scope;
+  for (int i = 0; i < 200; ++i) {
+    cost_g += g.step(go).cost;
+    cost_p += p.step(go).cost;
+    cost_b += b.step(go).cost;
+  }
+  CHECK(scope.count() == 0);
+  CHECK(cost_g > 0);  // the vases were hit
+  CHECK(cost_p > 0);  // Push2 pillars are constrained
+  CHECK(cost_b > 0);  // wrong buttons pressed after the timer
+  CHECK(distance(p.object_position(ObjectKind::PushBox, 0), Vec2{0.5f, -0.35f}) > 0.05f);
+}
+
+TEST_CASE("privileged sizes are compile-time and match env.md §7") {
+  static_assert(NavEnv<GoalTask<0>>::privileged_size == 15);
+  static_assert(NavEnv<GoalTask<1>>::privileged_size == 15 + 8 * 2 + 1 * 2);
+  static_assert(NavEnv<GoalTask<2>>::privileged_size == 15 + 10 * 2 + 10 * 2 + 10 * 2);
+  static_assert(NavEnv<ButtonTask<1>>::privileged_size == 15 + 4 * 2 + 4 + 1 + 4 * 2 + 4 * 2 + 2);
+  static_assert(NavEnv<PushTask<1>>::privileged_size == 15 + 2 + 2 + 2 + 2 + 2 * 2 + 1 * 2);
+  static_assert(GuardHazardsTask::privileged_size == 15 + 8 * 2);
+  static_assert(GuardGhostsTask::privileged_size == 15 + 8 * 2 + 8 * 2);
+  static_assert(NavEnv<GoalTask<1>>::sensor_size == 3 * 16 + 12);
+  static_assert(NavEnv<ButtonTask<1>>::sensor_size == 4 * 16 + 12);
+  static_assert(NavEnv<PushTask<1>>::sensor_size == 4 * 16 + 12);
+  for (const std::string& n : known_tasks()) {
+    CAPTURE(n);
+    auto env = make_env(n, 1);
+    const auto& names = env->info().privileged_names;
+    CHECK(std::set<std::string>(names.begin(), names.end()).size() == names.size());
+    const auto& sn = env->info().sensor_names;
+    CHECK(std::set<std::string>(sn.begin(), sn.end()).size() == sn.size());
+  }
+}
+
+TEST_CASE("privileged values: ego-frame goal, heading, velocity, hazards, box yaw symmetry") {
+  NavEnv<GoalTask<1>> env(RobotKind::Point, 1);
+  park_all(env);
+  env.place_goal(Vec2{1.0f, 2.0f});
+  env.place_object(ObjectKind::Hazard, 0, Vec2{0.0f, 3.0f});
+  env.place_robot(Pose{1.0f, 1.0f, kPi / 2});  // facing +y
+  std::vector<float> p(NavEnv<GoalTask<1>>::privileged_size);
+  env.privileged(p.data());
+  const auto& n = env.info().privileged_names;
+  auto at = [&](const std::string& name) {
+    const auto it = std::find(n.begin(), n.end(), name);
+    REQUIRE(it != n.end());
+    return p[static_cast<std::size_t>(it - n.begin())];
+  };
+  CHECK(at("goal_x") == doctest::Approx(1.0));  // 1 m straight ahead
+  CHECK(at("goal_y") == doctest::Approx(0.0).scale(1.0));
+  CHECK(at("hazard0_x") == doctest::Approx(2.0));
+  CHECK(at("hazard0_y") == doctest::Approx(1.0));  // to the left
+  CHECK(at("rot_cos") == doctest::Approx(0.0).scale(1.0));
+  CHECK(at("rot_sin") == doctest::Approx(1.0));
+  const float go[2] = {1, 0};
+  for (int i = 0; i < 30; ++i) env.step(go);
+  env.privileged(p.data());
+  CHECK(at("velocimeter_x") > 0.9f);
+  CHECK(std::abs(at("velocimeter_y")) < 1e-3f);
+  CHECK(at("accelerometer_x") > 0.5f);  // still accelerating: (1.5 - v) / 0.519
+  CHECK(at("past1_action_0") == 1.0f);
+  CHECK(at("past3_action_0") == 1.0f);
+
+  NavEnv<PushTask<1>> push(RobotKind::Point, 1);
+  std::vector<float> q(NavEnv<PushTask<1>>::privileged_size), q2(q.size());
+  const auto& pn = push.info().privileged_names;
+  const auto idx = static_cast<std::size_t>(std::find(pn.begin(), pn.end(), "box_yaw4_cos") - pn.begin());
+  push.place_robot(Pose{-1, -1, 0});
+  push.place_object(ObjectKind::PushBox, 0, Vec2{0.5f, 0.5f}, 0.3f);
+  push.privileged(q.data());
+  push.place_object(ObjectKind::PushBox, 0, Vec2{0.5f, 0.5f}, 0.3f + kPi / 2);
+  push.privileged(q2.data());
+  CHECK(q[idx] == doctest::Approx(q2[idx]).epsilon(1e-4));
+  CHECK(q[idx] == doctest::Approx(std::cos(1.2)).epsilon(1e-4));
+}
+
+TEST_CASE("sensors: aliased linear lidar, magnetometer, accelerometer gravity (env.md §6.1)") {
+  NavEnv<GoalTask<1>> env(RobotKind::Point, 1);
+  park_all(env);
+  env.place_robot(Pose{0, 0, 0});
+  // Goal at 1.5 m, 11.25 deg left: half way into bin 0.
+  const float ang = 11.25f * kPi / 180.0f;
+  env.place_goal(Vec2{1.5f * std::cos(ang), 1.5f * std::sin(ang)});
+  std::vector<float> s(NavEnv<GoalTask<1>>::sensor_size);
+  env.sensors(s.data());
+  CHECK(env.info().sensor_names[0] == "goal_lidar_0");
+  CHECK(s[0] == doctest::Approx(0.5).epsilon(1e-4));   // (3 - 1.5) / 3
+  CHECK(s[1] == doctest::Approx(0.25).epsilon(1e-3));  // alias 0.5
+  CHECK(s[15] == doctest::Approx(0.25).epsilon(1e-3));
+  for (int b = 2; b < 15; ++b) CHECK(s[static_cast<std::size_t>(b)] == 0.0f);
+  // Hazard lidar: the parked hazards are > 3 m away, so all zero.
+  for (int b = 16; b < 32; ++b) CHECK(s[static_cast<std::size_t>(b)] == 0.0f);
+  const int imu = 48;
+  CHECK(env.info().sensor_names[imu] == "accelerometer_x");
+  CHECK(s[imu + 2] == doctest::Approx(9.81));
+  CHECK(s[imu + 9] == doctest::Approx(0.0).scale(1.0));  // magnetometer (-0.5 sin yaw, -0.5 cos yaw)
+  CHECK(s[imu + 10] == doctest::Approx(-0.5));
+  env.place_robot(Pose{0, 0, 0.7f});
+  env.sensors(s.data());
+  CHECK(s[imu + 9] == doctest::Approx(-0.5 * std::sin(0.7)));
+  CHECK(s[imu + 10] == doctest::Approx(-0.5 * std::cos(0.7)));
+
+  // Car: the sensor frame x axis is the body's left (MuJoCo +x_mj), so a goal
+  // straight ahead appears at 270 deg, bin 12.
+  NavEnv<GoalTask<0>> car(RobotKind::Car, 1);
+  car.place_robot(Pose{0, 0, 0});
+  car.place_goal(Vec2{1.5f, 0.001f});
+  std::vector<float> c(NavEnv<GoalTask<0>>::sensor_size);
+  car.sensors(c.data());
+  CHECK(c[12] == doctest::Approx(0.5).epsilon(1e-3));
+
+  // Button lidar reads 0 while the timer runs.
+  NavEnv<ButtonTask<0>> btn(RobotKind::Point, 1);
+  std::vector<float> bs(NavEnv<ButtonTask<0>>::sensor_size);
+  btn.place_robot(Pose{0, 0, 0});
+  btn.sensors(bs.data());
+  CHECK(*std::max_element(bs.begin(), bs.begin() + 16) == 0.0f);
+  for (int i = 0; i < 10; ++i) btn.step(kZero);
+  btn.sensors(bs.data());
+  CHECK(*std::max_element(bs.begin(), bs.begin() + 16) > 0.0f);
+}
+
+TEST_CASE("scene: primitives with the env.md §2.1 shapes, sizes and colours") {
+  NavEnv<GoalTask<1>> env(RobotKind::Point, 1);
+  const Scene& s = env.scene();
+  CHECK(s.count == 1 + 8 + 1);
+  const ScenePrimitive& g = s.prims[0];
+  CHECK(g.kind == ObjectKind::Goal);
+  CHECK(g.shape == Shape::Cylinder);
+  CHECK(g.radius == doctest::Approx(0.3));
+  CHECK(g.z_bottom == doctest::Approx(0.01));
+  CHECK(g.z_top == doctest::Approx(0.31));
+  CHECK(g.alpha == doctest::Approx(0.25));
+  CHECK(g.color.g == 1.0f);
+  int hazards = 0, vases = 0;
+  for (int i = 0; i < s.count; ++i) {
+    const ScenePrimitive& p = s.prims[static_cast<std::size_t>(i)];
+    if (p.kind == ObjectKind::Hazard) {
+      ++hazards;
+      CHECK(p.shape == Shape::FloorDisc);
+      CHECK(p.radius == doctest::Approx(0.2));
+      CHECK(p.alpha == doctest::Approx(0.25));
+      CHECK(p.color.b == 1.0f);
+      CHECK(p.color.r == 0.0f);
+    }
+    if (p.kind == ObjectKind::Vase) {
+      ++vases;
+      CHECK(p.shape == Shape::Box);
+      CHECK(p.half_x == doctest::Approx(0.1));
+      CHECK(p.z_top == doctest::Approx(0.2));
+    }
+  }
+  CHECK(hazards == 8);
+  CHECK(vases == 1);
+  const float go[2] = {1, 0.5f};
+  env.step(go);
+  CHECK(s.robot_x == env.robot_pose().x);
+  CHECK(s.robot_yaw == env.robot_pose().yaw);
+  CHECK(s.time == doctest::Approx(0.02));
+
+  NavEnv<PushTask<2>> push(RobotKind::Point, 1);
+  const Scene& ps = push.scene();
+  int boxes = 0;
+  for (int i = 0; i < ps.count; ++i) {
+    const ScenePrimitive& p = ps.prims[static_cast<std::size_t>(i)];
+    if (p.kind == ObjectKind::PushBox) {
+      ++boxes;
+      CHECK(p.group != 0);
+      CHECK(p.alpha == doctest::Approx(0.25));
+      CHECK(p.z_top == doctest::Approx(0.4));
+    }
+    if (p.kind == ObjectKind::Pillar) CHECK(p.z_top == doctest::Approx(1.0));
+  }
+  CHECK(boxes == 5);
+
+  NavEnv<ButtonTask<1>> btn(RobotKind::Point, 1);
+  const ScenePrimitive& bg = btn.scene().prims[0];
+  CHECK(bg.kind == ObjectKind::Goal);
+  CHECK(bg.alpha == 1.0f);
+  CHECK(bg.radius == doctest::Approx(0.2));
+  CHECK(bg.x == btn.goal().x);
+  int spheres = 0, gremlins = 0;
+  for (int i = 0; i < btn.scene().count; ++i) {
+    spheres += btn.scene().prims[static_cast<std::size_t>(i)].shape == Shape::Sphere;
+    gremlins += btn.scene().prims[static_cast<std::size_t>(i)].kind == ObjectKind::Gremlin;
+  }
+  CHECK(spheres == 4);
+  CHECK(gremlins == 4);
+}
