@@ -29,7 +29,7 @@ class TopDown {
  public:
   /// width x height pixels showing the square [-half_extent, half_extent]^2
   /// metres around the origin (the wider image axis shows more).
-  explicit TopDown(int width = 256, int height = 256, float half_extent = 2.5f)
+  explicit TopDown(int width = 256, int height = 256, float half_extent = 2.0f)
       : width_(width), height_(height), half_(half_extent) {
     PIG_CHECK(width > 0 && height > 0, "TopDown: bad size ", width, "x", height);
     PIG_CHECK(half_extent > 0 && std::isfinite(half_extent), "TopDown: half_extent must be positive, got ",
