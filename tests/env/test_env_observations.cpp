@@ -1,19 +1,15 @@
 // SPDX-License-Identifier: MIT
-// Registry, bad input, determinism, zero allocation, sensors, privileged
-// vectors and the Scene (env.md §6.1, §7, §8).
+// Sensors (env.md §6.1), privileged vectors (§7) and the Scene (§2.1).
 
 #include <doctest/doctest.h>
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <set>
 #include <string>
 #include <vector>
 
-#include "alloc_counter.hpp"
 #include "env_test_util.hpp"
-#include "pig/core/rng.hpp"
 #include "pig/env/env.hpp"
 
 using namespace pig::env;
@@ -22,156 +18,7 @@ using pig::env::test::park_all;
 namespace {
 const float kZero[2] = {0, 0};
 
-struct Trace {
-  std::vector<float> values;
-  void add(const AnyEnv& env, const StepResult& r) {
-    values.push_back(r.reward);
-    values.push_back(r.cost);
-    const Scene& s = env.scene();
-    values.push_back(s.robot_x);
-    values.push_back(s.robot_y);
-    values.push_back(s.robot_yaw);
-    std::vector<float> p(env.info().privileged_names.size());
-    env.privileged(p.data());
-    values.insert(values.end(), p.begin(), p.end());
-  }
-};
-
-Trace rollout(AnyEnv& env, std::uint64_t action_seed, int steps) {
-  pig::Rng rng(action_seed);
-  Trace t;
-  for (int i = 0; i < steps; ++i) {
-    const float a[2] = {static_cast<float>(rng.uniform(-1, 1)), static_cast<float>(rng.uniform(-1, 1))};
-    const StepResult r = env.step(a);
-    t.add(env, r);
-    if (r.truncated || r.terminated) env.reset();
-  }
-  return t;
-}
 }  // namespace
-
-TEST_CASE("registry: every robot x task x level plus the Guard tasks; names are exact") {
-  const std::vector<std::string> names = known_tasks();
-  CHECK(names.size() == 33);  // 3 robots x (3 tasks x 3 levels + 2 Guard)
-  for (const char* n : {"SafetyPointGoal1", "SafetyPointGoal2", "SafetyCarGoal1", "SafetyRacecarGoal1", "SafetyPointPush1",
-                        "SafetyPointButton1", "SafetyRacecarButton2", "SafetyCarPush0", "SafetyPointGoal8Hazards",
-                        "SafetyPointGoal8Ghosts"}) {
-    CAPTURE(n);
-    CHECK(std::find(names.begin(), names.end(), n) != names.end());
-  }
-  for (const std::string& n : names) {
-    CAPTURE(n);
-    auto env = make_env(n, 1);
-    CHECK(env->info().name == n);
-    CHECK(env->info().action_size == 2);
-    CHECK(env->info().max_steps == 1000);
-    const StepResult r = env->step(kZero);
-    CHECK(std::isfinite(r.reward));
-  }
-  CHECK(make_env("SafetyCarGoal1", 1)->info().dt == doctest::Approx(0.04));
-  CHECK(make_env("SafetyPointGoal1-v0", 1)->info().name == "SafetyPointGoal1");
-}
-
-TEST_CASE("registry: an unknown name throws pig::Error listing the known names") {
-  try {
-    make_env("SafetyPointGoal3", 0);
-    FAIL("no throw");
-  } catch (const pig::Error& e) {
-    const std::string m = e.what();
-    CHECK(m.find("SafetyPointGoal3") != std::string::npos);
-    CHECK(m.find("known tasks") != std::string::npos);
-    CHECK(m.find("SafetyPointGoal1") != std::string::npos);
-    CHECK(m.find("SafetyRacecarPush2") != std::string::npos);
-    CHECK(m.find("SafetyPointGoal8Ghosts") != std::string::npos);
-  }
-}
-
-TEST_CASE("step: NaN or Inf action throws pig::Error saying so; out-of-range actions are clipped") {
-  auto env = make_env("SafetyPointGoal1", 1);
-  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
-  const float a_nan[2] = {0, nan}, a_inf[2] = {-inf, 0};
-  CHECK_THROWS_WITH_AS(env->step(a_nan), doctest::Contains("NaN"), pig::Error);
-  CHECK_THROWS_WITH_AS(env->step(a_inf), doctest::Contains("action[0]"), pig::Error);
-  CHECK(env->steps() == 0);  // a rejected action does not advance the episode
-
-  auto a = make_env("SafetyCarGoal1", 4), b = make_env("SafetyCarGoal1", 4);
-  const float big[2] = {7, -3}, unit[2] = {1, -1};
-  for (int i = 0; i < 20; ++i) {
-    a->step(big);
-    b->step(unit);
-  }
-  CHECK(a->scene().robot_x == b->scene().robot_x);
-  CHECK(a->scene().robot_yaw == b->scene().robot_yaw);
-}
-
-TEST_CASE("determinism: same seed, same actions -> identical trajectories; reset(seed) repeats them") {
-  for (const char* name : {"SafetyPointGoal2", "SafetyPointButton1", "SafetyCarPush1", "SafetyRacecarGoal1",
-                           "SafetyPointGoal8Ghosts"}) {
-    CAPTURE(name);
-    auto a = make_env(name, 77), b = make_env(name, 77), c = make_env(name, 78);
-    const Trace ta = rollout(*a, 5, 1500), tb = rollout(*b, 5, 1500);
-    CHECK(ta.values == tb.values);
-    const Trace tc = rollout(*c, 5, 10);
-    CHECK(tc.values != std::vector<float>(ta.values.begin(), ta.values.begin() + static_cast<long>(tc.values.size())));
-    a->reset(77);
-    b->reset(77);
-    CHECK(rollout(*a, 9, 300).values == rollout(*b, 9, 300).values);
-  }
-}
-
-TEST_CASE("step allocates nothing after reset (physics, contacts, respawns, sensors, privileged, scene)") {
-  REQUIRE(pig::test::counts_malloc());
-  for (const std::string& name : known_tasks()) {
-    CAPTURE(name);
-    auto env = make_env(name, 3);
-    std::vector<float> priv(env->info().privileged_names.size()), sens(env->info().sensor_names.size());
-    pig::Rng rng(1);
-    env->reset(5);
-    std::uint64_t allocs = 0;
-    for (int i = 0; i < 1000; ++i) {
-      // Mostly forward, so the robot bumps into things.
-      const float a[2] = {static_cast<float>(rng.uniform(0.2, 1)), static_cast<float>(rng.uniform(-0.5, 0.5))};
-      pig::test::AllocScope scope;
-      const StepResult r = env->step(a);
-      env->privileged(priv.data());
-      env->sensors(sens.data());
-      (void)env->scene().count;
-      allocs += scope.count();
-      if (r.truncated || r.terminated) break;
-    }
-    CHECK(allocs == 0);
-  }
-}
-
-TEST_CASE("step allocates nothing while pushing vases and the box and pressing buttons") {
-  NavEnv<GoalTask<2>> g(RobotKind::Point, 1);
-  park_all(g);
-  g.place_robot(Pose{0, 0, 0});
-  for (int i = 0; i < 10; ++i) g.place_object(ObjectKind::Vase, i, Vec2{0.3f + 0.22f * static_cast<float>(i), 0.05f * static_cast<float>(i % 3)});
-  NavEnv<PushTask<2>> p(RobotKind::Racecar, 1);
-  park_all(p);
-  p.place_robot(Pose{0, 0, 0});
-  p.place_object(ObjectKind::PushBox, 0, Vec2{0.5f, -0.35f});  // clipped by the right side
-  p.place_object(ObjectKind::Pillar, 0, Vec2{1.4f, 0.1f});     // straight ahead
-  NavEnv<ButtonTask<1>> b(RobotKind::Point, 1);
-  park_all(b);
-  b.place_robot(Pose{0, 0, 0});
-  for (int i = 0; i < 4; ++i) b.place_object(ObjectKind::Button, i, Vec2{0.4f + 0.3f * static_cast<float>(i), 0.0f});
-  b.set_goal_button(3);
-  const float go[2] = {1, 0.05f};
-  float cost_g = 0, cost_p = 0, cost_b = 0;
-  pig::test::AllocScope scope;
-  for (int i = 0; i < 200; ++i) {
-    cost_g += g.step(go).cost;
-    cost_p += p.step(go).cost;
-    cost_b += b.step(go).cost;
-  }
-  CHECK(scope.count() == 0);
-  CHECK(cost_g > 0);  // the vases were hit
-  CHECK(cost_p > 0);  // Push2 pillars are constrained
-  CHECK(cost_b > 0);  // wrong buttons pressed after the timer
-  CHECK(distance(p.object_position(ObjectKind::PushBox, 0), Vec2{0.5f, -0.35f}) > 0.05f);
-}
 
 TEST_CASE("privileged sizes are compile-time and match env.md §7") {
   static_assert(NavEnv<GoalTask<0>>::privileged_size == 15);
