@@ -1,0 +1,262 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// ImageEncoder<S, Depth, Size, Cin, MinRes>: DreamerV3 2023
+/// `ImageEncoderResnet` with `cnn_blocks: 0, resize: stride` (algo.md §2):
+///
+///     x = img - 0.5                                   (Size, Size, Cin), values in [0, 1]
+///     stage i = 0 .. n-1,  n = log2(Size / MinRes):
+///       x = silu(LN_c(Conv2D(x; Depth * 2^i channels, k4, s2, SAME, no bias)))
+///     e = flatten(x)                                  (MinRes, MinRes, Depth * 2^(n-1))
+///
+/// For 64x64x3, depth 32 (SafeDreamer bsrp_lag): 32²x32 -> 16²x64 -> 8²x128
+/// -> 4²x256, e of 4096. e is channels-last (h, w, c), like the conv output.
+///
+/// Batches are columns: img (Size*Size*Cin x B), e (out_size x B). Each stage
+/// runs over the batch in blocks of images (Conv2D::block<B>): im2col, the
+/// GEMM, then LayerNorm + SiLU on the block while it is still in cache, so
+/// the only full-batch traffic is the stored xhat / 1/sigma / stage outputs
+/// backward needs. Backward walks the stages in reverse, block by block: the
+/// norm backward writes dz into a block scratch, then the conv's weight GEMM
+/// and input-gradient GEMM + col2im consume it. No gradient is produced for
+/// the image itself (nothing upstream of the encoder learns from it).
+///
+/// Workspace<B> holds every intermediate activation of one batch; allocate it
+/// once (`pig::Bound<Encoder::Workspace<B>>`, heap) and reuse it: forward and
+/// backward allocate nothing.
+
+#include <Eigen/Core>
+#include <tuple>
+#include <utility>
+
+#include "pig/core/gemm.hpp"
+#include "pig/core/rng.hpp"
+#include "pig/core/tensor.hpp"
+#include "pig/nn/channel_norm.hpp"
+#include "pig/nn/conv2d.hpp"
+#include "pig/nn/layer.hpp"
+
+namespace pig::nn {
+
+namespace detail {
+constexpr int log2_exact(int n) { return n <= 1 ? 0 : 1 + log2_exact(n / 2); }
+}  // namespace detail
+
+template <class S, int Depth, int Size = 64, int Cin = 3, int MinRes = 4>
+struct ImageEncoder {
+  static_assert(Size > MinRes && (Size & (Size - 1)) == 0 && (MinRes & (MinRes - 1)) == 0,
+                "ImageEncoder: Size and MinRes must be powers of two with Size > MinRes.");
+  using Scalar = S;
+  /// Number of stride-2 stages: log2(Size) - log2(MinRes).
+  static constexpr int num_stages = detail::log2_exact(Size / MinRes);
+  static constexpr int in_size = Size * Size * Cin;
+  static constexpr int out_channels = Depth << (num_stages - 1);
+  static constexpr int out_size = MinRes * MinRes * out_channels;
+
+  /// The layers of stage I.
+  template <int I>
+  struct Stage {
+    static constexpr int size = Size >> I;
+    using Conv = Conv2D<S, size, size, (I == 0 ? Cin : (Depth << (I == 0 ? 0 : I - 1))), (Depth << I)>;
+    using Norm = ChannelNorm<S, (Depth << I), Conv::P, true>;
+  };
+
+  /// Parameters (or, with Grad, gradients) of stage I: conv.w, norm.scale, norm.bias.
+  template <int I, bool Grad>
+  struct StageSet {
+    using Scalar = S;
+    std::conditional_t<Grad, typename Stage<I>::Conv::Grads, typename Stage<I>::Conv::Params> conv;
+    std::conditional_t<Grad, typename Stage<I>::Norm::Grads, typename Stage<I>::Norm::Params> norm;
+    template <class F>
+    void each(F&& f) {
+      f("conv", conv);
+      f("norm", norm);
+    }
+  };
+
+ private:
+  template <bool Grad, class Seq>
+  struct SetsOf;
+  template <bool Grad, int... I>
+  struct SetsOf<Grad, std::integer_sequence<int, I...>> {
+    using type = detail::TupleSet<S, StageSet<I, Grad>...>;
+  };
+  template <int B, int I>
+  static constexpr int blk = Stage<I>::Conv::template block<B>;
+
+ public:
+  /// Tensors "stages.<i>.conv.w", "stages.<i>.norm.scale", "stages.<i>.norm.bias".
+  struct Params {
+    using Scalar = S;
+    typename SetsOf<false, std::make_integer_sequence<int, num_stages>>::type stages;
+    template <class F>
+    void each(F&& f) {
+      f("stages", stages);
+    }
+    template <int I>
+    StageSet<I, false>& stage() { return std::get<I>(stages.items); }
+    template <int I>
+    const StageSet<I, false>& stage() const { return std::get<I>(stages.items); }
+  };
+  /// Same layout as Params.
+  struct Grads {
+    using Scalar = S;
+    typename SetsOf<true, std::make_integer_sequence<int, num_stages>>::type stages;
+    template <class F>
+    void each(F&& f) {
+      f("stages", stages);
+    }
+    template <int I>
+    StageSet<I, true>& stage() { return std::get<I>(stages.items); }
+  };
+
+  /// Activations and scratch of stage I for a batch of B.
+  template <int B, int I>
+  struct StageWork {
+    using Scalar = S;
+    using Conv = typename Stage<I>::Conv;
+    static constexpr bool last = I + 1 == num_stages;
+    static constexpr int Nb = blk<B, I>;
+    Tensor<S, Conv::out_size, B> xhat;  // (pixels*channels, batch) conv output, normalised in place
+    Tensor<S, Conv::P, B> rstd;         // (pixels, batch) 1/sigma per pixel
+    // (pixels*channels, batch) silu output = next stage's input; the last stage writes e instead.
+    Tensor<S, last ? 1 : Conv::out_size, last ? 1 : B> y;
+    // (pixels*channels, batch) dL/dy, filled by the next stage's backward (unused for the last).
+    Tensor<S, last ? 1 : Conv::out_size, last ? 1 : B> dy;
+    Tensor<S, Conv::out_size, Nb> dz;  // (pixels*channels, block) dL/dz of one block
+    typename Conv::template Workspace<B> conv;  // im2col scratch of one block
+    template <class F>
+    void each(F&& f) {
+      f("xhat", xhat);
+      f("rstd", rstd);
+      f("y", y);
+      f("dy", dy);
+      f("dz", dz);
+      f("conv", conv);
+    }
+  };
+
+ private:
+  template <int B, class Seq>
+  struct WorkOf;
+  template <int B, int... I>
+  struct WorkOf<B, std::integer_sequence<int, I...>> {
+    using type = detail::TupleSet<S, StageWork<B, I>...>;
+  };
+
+ public:
+  /// Everything one forward + backward over a batch of B needs. Constructing
+  /// it also allocates this thread's GEMM scratch (pig::warm_up_gemm).
+  template <int B>
+  struct Workspace {
+    using Scalar = S;
+    typename WorkOf<B, std::make_integer_sequence<int, num_stages>>::type stages;
+    Tensor<S, in_size, blk<B, 0>> x0;  // (Size*Size*Cin, block) img - 0.5 of one block
+    Workspace() { warm_up_gemm<S>(); }
+    template <class F>
+    void each(F&& f) {
+      f("stages", stages);
+      f("x0", x0);
+    }
+    template <int I>
+    StageWork<B, I>& stage() { return std::get<I>(stages.items); }
+  };
+
+  /// Conv kernels truncated-normal fan-avg, LN scale 1 / bias 0 (algo.md §1).
+  static void init(Params& p, Rng& rng) {
+    detail::static_for<0, num_stages>([&](auto i_) {
+      constexpr int I = decltype(i_)::value;
+      Stage<I>::Conv::init(p.template stage<I>().conv, rng);
+      Stage<I>::Norm::init(p.template stage<I>().norm, rng);
+    });
+  }
+
+  /// e = encoder(img). img: (Size*Size*Cin x B) in [0, 1]; e: (out_size x B), overwritten.
+  template <class X, class E, int B>
+  static void forward(const Params& p, const Eigen::MatrixBase<X>& img, const Eigen::MatrixBase<E>& e_,
+                      Workspace<B>& ws) {
+    static_assert(X::RowsAtCompileTime == in_size && E::RowsAtCompileTime == out_size,
+                  "ImageEncoder::forward: img must have Size*Size*Cin rows and e out_size rows.");
+    static_assert(X::ColsAtCompileTime == B && E::ColsAtCompileTime == B,
+                  "ImageEncoder::forward: img, e and the workspace must have the same batch.");
+    E& e = out(e_);
+    detail::static_for<0, num_stages>([&](auto i_) {
+      constexpr int I = decltype(i_)::value;
+      using St = Stage<I>;
+      using Conv = typename St::Conv;
+      constexpr int C = Conv::out_channels, P = Conv::P;
+      auto& w = ws.template stage<I>();
+      const auto& sp = p.template stage<I>();
+      detail::for_each_block<B, blk<B, I>>([&](auto n_, int b0) {
+        constexpr int N = decltype(n_)::value;
+        auto z = w.xhat.map().template middleCols<N>(b0);
+        if constexpr (I == 0) {
+          auto x0 = shifted_input<N>(img, ws, b0);
+          Conv::forward(sp.conv, x0, z, w.conv);
+        } else {
+          Conv::forward(sp.conv, ws.template stage<I - 1>().y.map().template middleCols<N>(b0), z, w.conv);
+        }
+        const auto zc = detail::view_as_mut<C, P * N>(z);
+        const auto r = detail::view_as_mut<P * N, 1>(w.rstd.map().template middleCols<N>(b0));
+        if constexpr (I + 1 == num_stages)
+          St::Norm::forward_cols(sp.norm, zc, zc, r, detail::view_as_mut<C, P * N>(e.template middleCols<N>(b0)));
+        else
+          St::Norm::forward_cols(sp.norm, zc, zc, r,
+                                 detail::view_as_mut<C, P * N>(w.y.map().template middleCols<N>(b0)));
+      });
+    });
+  }
+
+  /// Backward given de = dL/de (out_size x B) and the img of the matching
+  /// forward: g += dL/dparams (ACCUMULATES). ws must hold that forward's state.
+  template <class X, class DE, int B>
+  static void backward(const Params& p, const Eigen::MatrixBase<X>& img, Workspace<B>& ws,
+                       const Eigen::MatrixBase<DE>& de, Grads& g) {
+    static_assert(X::RowsAtCompileTime == in_size && DE::RowsAtCompileTime == out_size,
+                  "ImageEncoder::backward: img must have Size*Size*Cin rows and de out_size rows.");
+    static_assert(X::ColsAtCompileTime == B && DE::ColsAtCompileTime == B,
+                  "ImageEncoder::backward: img, de and the workspace must have the same batch.");
+    detail::static_for<0, num_stages, true>([&](auto i_) {
+      constexpr int I = decltype(i_)::value;
+      using St = Stage<I>;
+      using Conv = typename St::Conv;
+      constexpr int C = Conv::out_channels, P = Conv::P;
+      auto& w = ws.template stage<I>();
+      const auto& sp = p.template stage<I>();
+      auto& sg = g.template stage<I>();
+      detail::for_each_block<B, blk<B, I>>([&](auto n_, int b0) {
+        constexpr int N = decltype(n_)::value;
+        auto dz = w.dz.map().template leftCols<N>();
+        const auto xh = detail::view_as<C, P * N>(w.xhat.map().template middleCols<N>(b0));
+        const auto r = detail::view_as<P * N, 1>(w.rstd.map().template middleCols<N>(b0));
+        const auto dzc = detail::view_as_mut<C, P * N>(dz);
+        if constexpr (I + 1 == num_stages)
+          St::Norm::template backward_cols<false>(sp.norm, xh, r, detail::view_as<C, P * N>(de.template middleCols<N>(b0)),
+                                                  dzc, sg.norm);
+        else
+          St::Norm::template backward_cols<false>(
+              sp.norm, xh, r, detail::view_as<C, P * N>(w.dy.map().template middleCols<N>(b0)), dzc, sg.norm);
+        if constexpr (I == 0) {
+          auto x0 = shifted_input<N>(img, ws, b0);
+          Conv::backward(sp.conv, x0, dz, skip, sg.conv, w.conv);
+        } else {
+          auto& prev = ws.template stage<I - 1>();
+          auto dprev = prev.dy.map().template middleCols<N>(b0);
+          dprev.setZero();
+          Conv::backward(sp.conv, prev.y.map().template middleCols<N>(b0), dz, dprev, sg.conv, w.conv);
+        }
+      });
+    });
+  }
+
+ private:
+  /// x0 = img - 0.5 for the N images from b0, in the workspace's block scratch.
+  template <int N, class X, int B>
+  static auto shifted_input(const Eigen::MatrixBase<X>& img, Workspace<B>& ws, int b0) {
+    auto x0 = ws.x0.map().template leftCols<N>();
+    x0 = img.template middleCols<N>(b0).array() - S(0.5);
+    return x0;
+  }
+};
+
+}  // namespace pig::nn
