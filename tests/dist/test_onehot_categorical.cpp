@@ -9,6 +9,7 @@
 
 #include "alloc_counter.hpp"
 #include "dist_test_util.hpp"
+#include "pig/core/tensor_set.hpp"
 #include "pig/dist/onehot_categorical.hpp"
 
 namespace {
@@ -211,6 +212,67 @@ TEST_CASE("categorical: balanced KL with free bits, both sides of the threshold"
   }
 }
 
+TEST_CASE("categorical: the prepared-cache path matches the raw-logit path") {
+  Logits post, prior, c;
+  pig::test::fill_uniform(post, 15, -3, 3);
+  pig::test::fill_uniform(prior, 16, -3, 3);
+  pig::test::fill_uniform(c, 17, -1, 1);
+  pig::Bound<Cat::Cache<B>> cp, cq;
+  Cat::prepare(post, cp.set);
+  Cat::prepare(prior, cq.set);
+  Logits lp = Logits::Zero();
+  Cat::log_probs(post, lp);
+  CHECK((cp.set.logp.map() - lp).cwiseAbs().maxCoeff() < 1e-15);
+
+  const Row w(0.6, -1.4);
+  pig::BalancedKlConfig<double> cfg;
+  cfg.free = 0.0;
+  Row r1 = Row::Zero(), r2 = Row::Zero(), k1 = Row::Zero(), k2 = Row::Zero();
+  auto close = [](const auto& a, const auto& b) { return (a - b).cwiseAbs().maxCoeff() < 1e-13; };
+  Cat::kl(post, prior, r1);
+  Cat::kl(cp.set, cq.set, r2);
+  CHECK(close(r1, r2));
+  Cat::balanced_kl(cfg, post, prior, r1, k1);
+  Cat::balanced_kl(cfg, cp.set, cq.set, r2, k2);
+  CHECK(close(r1, r2));
+  CHECK(close(k1, k2));
+  Cat::entropy(post, r1);
+  Cat::entropy(cp.set, r2);
+  CHECK(close(r1, r2));
+
+  Logits z1 = Logits::Zero(), z2 = Logits::Zero();
+  pig::Rng a(4), b(4);
+  Cat::sample(post, a, z1);
+  Cat::sample(cp.set, b, z2);
+  CHECK(z1 == z2);
+  Cat::log_prob(post, z1, r1);
+  Cat::log_prob(cp.set, z1, r2);
+  CHECK(close(r1, r2));
+  Cat::mode(post, z1);
+  Cat::mode(cp.set, z2);
+  CHECK(z1 == z2);
+
+  Logits d1 = Logits::Zero(), d2 = Logits::Zero(), e1 = Logits::Zero(), e2 = Logits::Zero();
+  Cat::sample_backward(post, c, d1);
+  Cat::sample_backward(cp.set, c, d2);
+  CHECK(close(d1, d2));
+  Cat::entropy_backward(post, w, d1);
+  Cat::entropy_backward(cp.set, w, d2);
+  CHECK(close(d1, d2));
+  Cat::log_prob_backward(post, z1, w, d1);
+  Cat::log_prob_backward(cp.set, z1, w, d2);
+  CHECK(close(d1, d2));
+  Cat::kl_backward(post, prior, w, d1, e1);
+  Cat::kl_backward(cp.set, cq.set, w, d2, e2);
+  CHECK(close(d1, d2));
+  CHECK(close(e1, e2));
+  Cat::balanced_kl_backward(cfg, post, prior, w, d1, e1);
+  Cat::balanced_kl_backward(cfg, cp.set, cq.set, w, d2, e2);
+  CHECK(close(d1, d2));
+  CHECK(close(e1, e2));
+  CHECK(d1.cwiseAbs().maxCoeff() > 0);
+}
+
 TEST_CASE("categorical: sample frequencies match the mixed probabilities") {
   using C1 = pig::OneHotCategorical<double, 1, 4>;
   Eigen::Matrix<double, 4, 1> l(std::log(1.0), std::log(2.0), std::log(3.0), std::log(4.0));
@@ -279,9 +341,22 @@ TEST_CASE("categorical: forward and backward allocate nothing") {
     C::log_prob_backward(post, z, ones, dpost);
     C::mode(prior, z);
   };
+  pig::Bound<C::Cache<8>> cp, cq;
+  auto run_cached = [&] {
+    C::prepare(post, cp.set);
+    C::prepare(prior, cq.set);
+    C::sample(cp.set, rng, z);
+    C::sample_backward(cp.set, z, dpost);
+    C::balanced_kl(cfg, cp.set, cq.set, loss, kl);
+    C::balanced_kl_backward(cfg, cp.set, cq.set, ones, dpost, dprior);
+  };
   run();  // warm-up
+  run_cached();
   pig::test::AllocScope scope;
-  for (int i = 0; i < 3; ++i) run();
+  for (int i = 0; i < 3; ++i) {
+    run();
+    run_cached();
+  }
   CHECK(scope.count() == 0);
   CHECK(dpost.allFinite());
 }
