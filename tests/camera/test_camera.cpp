@@ -458,3 +458,21 @@ TEST_CASE("camera: render allocates nothing and is deterministic") {
   cam->render(s, b.data());
   CHECK(a == b);
 }
+
+TEST_CASE("camera: an object reaching behind the camera plane is still drawn") {
+  auto cam = std::make_unique<Cam>(RobotKind::Point);
+  Image64 img;
+  Scene s = point_scene();
+  // Pillar at (0.1, 0.3), just clear of the robot (0.316 m > 0.1 + 0.2); its bounding
+  // box reaches x = -0.1, behind the camera plane. Column 0 at row 20 looks along
+  // d = (1.0619, 0.9844, -0.038) (42.8 deg left); the circle centre is
+  // |0.1*0.9844 - 0.3*1.0619| / 1.4480 = 0.152 m < 0.2 from that line, so it hits,
+  // about 0.15 m from the camera. The ray of column 20 (u = -11.5) passes
+  // |0.1*0.3594 - 0.3*1.0619| / 1.1209 = 0.252 m away: a miss.
+  s.add(pillar(0.1f, 0.3f));
+  cam->render(s, img.data());
+  CHECK(is_pillar(pixel(img.data(), 20, 0)));
+  CHECK(is_pillar(pixel(img.data(), 5, 0)));
+  CHECK(is_black(pixel(img.data(), 20, 20)));
+  CHECK(cam->depth(20, 0) < 0.3f);
+}

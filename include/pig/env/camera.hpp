@@ -464,8 +464,8 @@ class Camera {
   }
 
   /// Conservative screen rectangle (render pixels, inclusive) of a primitive:
-  /// the projections of its bounding-box corners. False if entirely behind the
-  /// camera or off screen.
+  /// the projection of its axis-aligned bounding box clipped at the near plane,
+  /// plus one pixel of margin. False if entirely behind the camera or off screen.
   static bool screen_rect(const ScenePrimitive& p, const Frame& fr, int& i0, int& i1, int& j0, int& j1) {
     float ex, ey;
     if (p.shape == Shape::Box) {
@@ -475,30 +475,37 @@ class Camera {
     } else {
       ex = ey = p.radius;
     }
-    float umin = kInf, umax = -kInf, vmin = kInf, vmax = -kInf;
-    bool any_front = false, any_near = false;
+    // Corners in camera coordinates (x_c, y_c, z_c).
+    Vec3 cc[8];
+    bool any_front = false;
     for (int k = 0; k < 8; ++k) {
       const Vec3 q{p.x + ((k & 1) ? ex : -ex) - fr.c.x, p.y + ((k & 2) ? ey : -ey) - fr.c.y,
                    ((k & 4) ? p.z_top : p.z_bottom) - fr.c.z};
-      const float zc = detail::dot(q, fr.f);
-      if (zc <= kNear) {
-        any_near = true;
-        continue;
-      }
-      any_front = true;
-      const float uc = detail::dot(q, fr.r) / zc, vc = detail::dot(q, fr.u) / zc;
-      umin = std::min(umin, uc);
-      umax = std::max(umax, uc);
-      vmin = std::min(vmin, vc);
-      vmax = std::max(vmax, vc);
+      cc[k] = {detail::dot(q, fr.r), detail::dot(q, fr.u), detail::dot(q, fr.f)};
+      any_front = any_front || cc[k].z > kNear;
     }
     if (!any_front) return false;
-    if (any_near) {  // straddles the camera plane: fall back to the whole screen
-      i0 = 0;
-      i1 = render_width - 1;
-      j0 = 0;
-      j1 = render_height - 1;
-      return true;
+    // Bound the part of the box in front of the plane z_c = kNear (hits nearer
+    // than that are dropped anyway): the corners in front, plus the points where
+    // the 12 edges cross that plane.
+    float umin = kInf, umax = -kInf, vmin = kInf, vmax = -kInf;
+    auto include = [&](float x, float y, float z) {
+      umin = std::min(umin, x / z);
+      umax = std::max(umax, x / z);
+      vmin = std::min(vmin, y / z);
+      vmax = std::max(vmax, y / z);
+    };
+    for (int k = 0; k < 8; ++k) {
+      if (cc[k].z > kNear) include(cc[k].x, cc[k].y, cc[k].z);
+      for (int bit = 1; bit < 8; bit <<= 1) {
+        const int m = k ^ bit;
+        if (m < k) continue;
+        const Vec3& a = cc[k];
+        const Vec3& b = cc[m];
+        if ((a.z > kNear) == (b.z > kNear)) continue;
+        const float s = (kNear - a.z) / (b.z - a.z);
+        include(a.x + s * (b.x - a.x), a.y + s * (b.y - a.y), kNear);
+      }
     }
     // column = W/2 + f x_c/z_c - 0.5 at the pixel centre; row = H/2 - f y_c/z_c - 0.5.
     const float cw = 0.5f * render_width, ch = 0.5f * render_height;
