@@ -48,6 +48,7 @@ struct ReplaySpec {
 /// contiguous (a batch in columns for the models).
 template <class Spec, int B, int T>
 struct ReplayBatch {
+  using spec = Spec;
   static constexpr int batch = B, length = T;
   std::vector<std::uint8_t> image;  ///< (T, B, image_bytes)
   std::vector<float> vec;           ///< (T, B, vec_size)

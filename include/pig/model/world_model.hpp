@@ -1,0 +1,389 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// WorldModel: encoder, RSSM, decoder and the reward, cost and continue heads of
+/// SafeDreamer, with the world-model loss and its hand-written backward pass
+/// (algo.md §1-2, gradients.md §1).
+///
+/// Per (b, t) of a batch of B sequences of T steps (time-major columns j = t·B + b):
+///
+///     e_t        = Enc(o_t)
+///     h_t, prior = img_step(h_{t−1}, z_{t−1}, a_{t−1})    (reset to the learned
+///                                                         initial state and a = 0 on is_first)
+///     post       = posterior(h_t, e_t);   z_t ~ post (straight-through)
+///     f_t        = [h_t; z_t]
+///     L_t = 0.5·max(1, KL[sg post‖prior]) + 0.1·max(1, KL[post‖sg prior])
+///         + Σ(Dec(f_t) − o_t)²  − ln p_R(r_t|f_t) − w_c·ln p_C(c_t|f_t) − ln p_cont(1 − term_t|f_t)
+///     L = mean_{b,t} L_t,     w_c = cost_weight (10) if c_t ≥ 1 else 1   (SafeDreamer)
+///
+/// Backward is the forward reversed: the heads and decoder send dL/df_t for all
+/// t at once; then a reverse sweep over t (BPTT through h) adds the KL and
+/// straight-through sampling gradients and carries dL/dh_{t−1}, dL/dz_{t−1}
+/// back; the encoder's backward runs last over all B·T embeddings.
+///
+/// Everything lives in a Work tensor set built once (make_work()); loss() and
+/// backward() allocate nothing. For finite-difference tests the categorical
+/// draws can be frozen: with `work.frozen = true`, loss() reuses the stored
+/// one-hot samples s and probabilities p₀ and uses z = s + p(θ) − p₀, and
+/// evaluates each KL term against the stored logits of its stop-gradient side
+/// (dyn: KL[post₀‖prior(θ)], rep: KL[post(θ)‖prior₀]). That surrogate has the
+/// same value as the real loss at the stored point and exactly the gradient
+/// backward() computes (gradients.md §4), so central differences can check it.
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <array>
+#include <memory>
+
+#include "pig/core/error.hpp"
+#include "pig/core/gemm.hpp"
+#include "pig/core/rng.hpp"
+#include "pig/core/tensor_set.hpp"
+#include "pig/dist/bernoulli.hpp"
+#include "pig/dist/onehot_categorical.hpp"
+#include "pig/dist/two_hot.hpp"
+#include "pig/model/config.hpp"
+#include "pig/model/heads.hpp"
+#include "pig/model/rssm.hpp"
+
+namespace pig::model {
+
+/// Runtime knobs of the world-model loss (algo.md §1-2; defaults = SafeDreamer).
+template <class S>
+struct WorldModelLossConfig {
+  BalancedKlConfig<S> kl{};  ///< dyn 0.5, rep 0.1, free bits 1
+  S cost_weight = S(10);     ///< cost NLL × 10 where c ≥ 1 (SafeDreamer `cost_weight`)
+  S decoder_scale = S(1);
+  S reward_scale = S(1);
+  S cost_scale = S(1);
+  S cont_scale = S(1);
+};
+
+/// Loss terms of one update, each a mean over the B·T columns.
+struct WorldModelMetrics {
+  double loss = 0;
+  double kl = 0;       ///< raw KL[post‖prior] (before free bits)
+  double kl_loss = 0;  ///< the balanced, free-bit-clipped KL term
+  double decoder = 0;
+  double reward = 0;
+  double cost = 0;     ///< weighted cost NLL
+  double cont = 0;
+  double post_entropy = 0;
+};
+
+template <class Cfg, template <class, int> class CodecT>
+struct WorldModel {
+  using S = typename Cfg::Scalar;
+  using Scalar = S;
+  static constexpr int D = Cfg::deter;
+  static constexpr int SK = Cfg::stoch * Cfg::classes;
+  static constexpr int F = D + SK;
+  static constexpr int A = Cfg::action;
+  static constexpr int B = Cfg::batch;
+  static constexpr int T = Cfg::seq;
+  static constexpr int BT = B * T;
+  static constexpr int Bins = Cfg::bins;
+  using Codec = CodecT<Cfg, F>;
+  static constexpr int E = Codec::embed;
+  static constexpr int Obs = Codec::obs_size;
+  using R = Rssm<Cfg, E>;
+  using Dist = typename R::Dist;
+  using RewardHead = Head<S, F, Bins, Cfg::units, Cfg::head_layers>;
+  using ContHead = Head<S, F, 1, Cfg::units, Cfg::head_layers>;
+  using Two = TwoHot<S, Bins>;
+  using LossConfig = WorldModelLossConfig<S>;
+
+  template <bool Grad>
+  struct SetT {
+    using Scalar = S;
+    template <class L>
+    using Of = std::conditional_t<Grad, typename L::Grads, typename L::Params>;
+    Of<Codec> codec;
+    Of<R> rssm;
+    Of<RewardHead> reward;
+    Of<RewardHead> cost;
+    Of<ContHead> cont;
+    template <class Fn>
+    void each(Fn&& f) {
+      f("codec", codec);
+      f("rssm", rssm);
+      f("reward", reward);
+      f("cost", cost);
+      f("cont", cont);
+    }
+  };
+  using Params = SetT<false>;
+  using Grads = SetT<true>;
+
+  /// The training batch in model layout plus every activation of forward.
+  struct Work {
+    using Scalar = S;
+    // Inputs (time-major columns j = t·B + b).
+    Tensor<S, Obs, BT> obs;       // observation (preprocessed by the codec's load)
+    Tensor<S, A, BT> act_prev;    // a_{t−1}; 0 where is_first
+    Tensor<S, 1, BT> reward;      // r_t
+    Tensor<S, 1, BT> cost;        // c_t
+    Tensor<S, 1, BT> cont;        // 1 − is_terminal_t
+    Tensor<S, 1, BT> first;       // is_first_t as 0/1
+    // Forward.
+    typename Codec::template EncWork<BT> enc;
+    Tensor<S, E, BT> embed;
+    typename R::InitCache init;
+    std::array<Tensor<S, D, B>, T> hprev;  // h fed to step t (after resets)
+    Tensor<S, SK, B> zprev;                // scratch: z fed to the current step
+    std::array<typename R::template ImgCache<B>, T> img;
+    std::array<typename R::template ObsCache<B>, T> post;
+    Tensor<S, SK, BT> sample;  // one-hot draws
+    Tensor<S, SK, BT> p0;      // mixed probabilities at the draw (for frozen mode)
+    Tensor<S, SK, B> pcur;     // scratch
+    Tensor<S, SK, BT> post0;   // posterior logits at the draw (frozen mode: the rep term's constant side)
+    Tensor<S, SK, BT> prior0;  // prior logits at the draw (frozen mode: the dyn term's constant side)
+    Tensor<S, 1, B> kl_a, kl_b;  // scratch
+    Tensor<S, F, BT> feat;     // f_t = [h_t; z_t]
+    typename RewardHead::template Cache<BT> rew_c, cost_c;
+    typename ContHead::template Cache<BT> cont_c;
+    Tensor<S, Bins, BT> rew_logits, cost_logits;
+    Tensor<S, 1, BT> cont_logit;
+    typename Codec::template DecWork<BT> dec;
+    Tensor<S, 1, BT> l_kl, l_klloss, l_dec, l_rew, l_cost, l_cont, w_cost;
+    // Backward.
+    Tensor<S, F, BT> dfeat;
+    Tensor<S, E, BT> dembed;
+    Tensor<S, Bins, BT> dlogits;
+    Tensor<S, 1, BT> dcont;
+    typename RewardHead::template Workspace<BT> head_w;
+    typename ContHead::template Workspace<BT> cont_w;
+    typename R::template Work<B> rw;
+    Tensor<S, D, B> dh, carry_h;
+    Tensor<S, SK, B> dz, carry_z, dpost, dprior;
+    Tensor<S, D, 1> dh0;
+
+    bool frozen = false;  ///< reuse stored draws (finite-difference tests)
+
+    template <class Fn>
+    void each(Fn&& f) {
+      f("obs", obs);
+      f("act_prev", act_prev);
+      f("reward", reward);
+      f("cost", cost);
+      f("cont", cont);
+      f("first", first);
+      f("enc", enc);
+      f("embed", embed);
+      f("init", init);
+      f("hprev", hprev);
+      f("zprev", zprev);
+      f("img", img);
+      f("post", post);
+      f("sample", sample);
+      f("p0", p0);
+      f("pcur", pcur);
+      f("post0", post0);
+      f("prior0", prior0);
+      f("kl_a", kl_a);
+      f("kl_b", kl_b);
+      f("feat", feat);
+      f("rew_c", rew_c);
+      f("cost_c", cost_c);
+      f("cont_c", cont_c);
+      f("rew_logits", rew_logits);
+      f("cost_logits", cost_logits);
+      f("cont_logit", cont_logit);
+      f("dec", dec);
+      f("l_kl", l_kl);
+      f("l_klloss", l_klloss);
+      f("l_dec", l_dec);
+      f("l_rew", l_rew);
+      f("l_cost", l_cost);
+      f("l_cont", l_cont);
+      f("w_cost", w_cost);
+      f("dfeat", dfeat);
+      f("dembed", dembed);
+      f("dlogits", dlogits);
+      f("dcont", dcont);
+      f("head_w", head_w);
+      f("cont_w", cont_w);
+      f("rw", rw);
+      f("dh", dh);
+      f("carry_h", carry_h);
+      f("dz", dz);
+      f("carry_z", carry_z);
+      f("dpost", dpost);
+      f("dprior", dprior);
+      f("dh0", dh0);
+    }
+  };
+
+  /// Work lives on the heap (it is large) and is bound once.
+  static std::unique_ptr<Bound<Work>> make_work() {
+    warm_up_gemm<S>();
+    return std::make_unique<Bound<Work>>();
+  }
+
+  /// algo.md §2: reward head output zero-initialised (outscale 0, predicts 0),
+  /// cost and continue heads outscale 1.
+  static void init(Params& p, Rng& rng) {
+    Codec::init(p.codec, rng);
+    R::init(p.rssm, rng);
+    RewardHead::init(p.reward, rng, 0.0);
+    RewardHead::init(p.cost, rng, 1.0);
+    ContHead::init(p.cont, rng, 1.0);
+  }
+
+  /// Copies a replay batch into the model layout. Actions are shifted: step t
+  /// uses a_{t−1} (the previous record's action), zero where is_first.
+  template <class RB>
+  static void load(const RB& rb, Work& w) {
+    static_assert(RB::batch == B && RB::length == T, "WorldModel::load: the replay batch must be B x T.");
+    Codec::load(rb, w.obs);
+    for (int t = 0; t < T; ++t)
+      for (int b = 0; b < B; ++b) {
+        const int j = t * B + b;
+        const bool first = rb.is_first[static_cast<std::size_t>(j)] != 0;
+        for (int k = 0; k < A; ++k)
+          w.act_prev(k, j) = (t == 0 || first) ? S(0) : S(rb.action[static_cast<std::size_t>((j - B) * A + k)]);
+        w.reward(0, j) = S(rb.reward[static_cast<std::size_t>(j)]);
+        w.cost(0, j) = S(rb.cost[static_cast<std::size_t>(j)]);
+        w.cont(0, j) = rb.is_terminal[static_cast<std::size_t>(j)] ? S(0) : S(1);
+        w.first(0, j) = (t == 0 || first) ? S(1) : S(0);
+      }
+  }
+
+  /// Forward pass and loss over the batch already in w (see load()).
+  static WorldModelMetrics loss(const Params& p, const LossConfig& cfg, Rng& rng, Work& w) {
+    Codec::encode(p.codec, w.obs.map(), w.embed.map(), w.enc);
+    R::initial(p.rssm, w.init);
+    const auto h0 = w.init.h0.map();
+    const auto z0 = w.init.z0.map();
+    for (int t = 0; t < T; ++t) {
+      auto hp = w.hprev[t].map();
+      auto zp = w.zprev.map();
+      if (t == 0) {
+        hp.colwise() = h0.col(0);
+        zp.colwise() = z0.col(0);
+      } else {
+        hp = w.img[t - 1].h.map();
+        zp = w.feat.map().template middleCols<B>((t - 1) * B).template bottomRows<SK>();
+        for (int b = 0; b < B; ++b)
+          if (w.first(0, t * B + b) != S(0)) {
+            hp.col(b) = h0.col(0);
+            zp.col(b) = z0.col(0);
+          }
+      }
+      auto& ic = w.img[t];
+      auto& oc = w.post[t];
+      R::img_step(p.rssm, hp, zp, w.act_prev.map().template middleCols<B>(t * B), ic);
+      R::posterior(p.rssm, ic.h.map(), w.embed.map().template middleCols<B>(t * B), oc);
+      auto s = w.sample.map().template middleCols<B>(t * B);
+      auto p0 = w.p0.map().template middleCols<B>(t * B);
+      auto ft = w.feat.map().template middleCols<B>(t * B);
+      ft.template topRows<D>() = ic.h.map();
+      if (!w.frozen) {
+        Dist::sample(oc.post.map(), rng, s);
+        Dist::probs(oc.post.map(), p0);
+        ft.template bottomRows<SK>() = s;
+      } else {
+        Dist::probs(oc.post.map(), w.pcur.map());
+        ft.template bottomRows<SK>() = s + w.pcur.map() - p0;
+      }
+      auto post0 = w.post0.map().template middleCols<B>(t * B);
+      auto prior0 = w.prior0.map().template middleCols<B>(t * B);
+      if (!w.frozen) {
+        post0 = oc.post.map();
+        prior0 = ic.prior.map();
+        Dist::balanced_kl(cfg.kl, oc.post.map(), ic.prior.map(), w.l_klloss.map().template middleCols<B>(t * B),
+                          w.l_kl.map().template middleCols<B>(t * B));
+      } else {
+        Dist::kl(post0, ic.prior.map(), w.kl_a.map());
+        Dist::kl(oc.post.map(), prior0, w.kl_b.map());
+        auto loss_t = w.l_klloss.map().template middleCols<B>(t * B);
+        for (int b = 0; b < B; ++b)
+          loss_t(0, b) = cfg.kl.dyn_scale * std::max(cfg.kl.free, w.kl_a(0, b)) +
+                         cfg.kl.rep_scale * std::max(cfg.kl.free, w.kl_b(0, b));
+        Dist::kl(oc.post.map(), ic.prior.map(), w.l_kl.map().template middleCols<B>(t * B));
+      }
+    }
+    RewardHead::forward(p.reward, w.feat.map(), w.rew_logits.map(), w.rew_c);
+    Two::loss(w.rew_logits.map(), w.reward.map(), w.l_rew.map());
+    RewardHead::forward(p.cost, w.feat.map(), w.cost_logits.map(), w.cost_c);
+    Two::loss(w.cost_logits.map(), w.cost.map(), w.l_cost.map());
+    for (int j = 0; j < BT; ++j) w.w_cost(0, j) = w.cost(0, j) >= S(1) ? cfg.cost_weight : S(1);
+    w.l_cost.map().array() *= w.w_cost.map().array();
+    ContHead::forward(p.cont, w.feat.map(), w.cont_logit.map(), w.cont_c);
+    Bernoulli<S>::loss(w.cont_logit.map(), w.cont.map(), w.l_cont.map());
+    Codec::decode_loss(p.codec, w.feat.map(), w.obs.map(), w.l_dec.map(), w.dec);
+
+    WorldModelMetrics m;
+    const double n = BT;
+    m.kl = w.l_kl.map().template cast<double>().sum() / n;
+    m.kl_loss = w.l_klloss.map().template cast<double>().sum() / n;
+    m.decoder = w.l_dec.map().template cast<double>().sum() / n;
+    m.reward = w.l_rew.map().template cast<double>().sum() / n;
+    m.cost = w.l_cost.map().template cast<double>().sum() / n;
+    m.cont = w.l_cont.map().template cast<double>().sum() / n;
+    m.loss = m.kl_loss + cfg.decoder_scale * m.decoder + cfg.reward_scale * m.reward + cfg.cost_scale * m.cost +
+             cfg.cont_scale * m.cont;
+    return m;
+  }
+
+  /// Gradients of loss() (same w, unchanged since) into g (+=).
+  static void backward(const Params& p, const LossConfig& cfg, Work& w, Grads& g) {
+    const S inv = S(1) / S(BT);
+    using RowBT = Eigen::Matrix<S, 1, BT>;
+    w.dfeat.map().setZero();
+    // Heads and decoder: one GEMM-sized backward each over all B·T features.
+    w.dlogits.map().setZero();
+    Two::loss_backward(w.rew_logits.map(), w.reward.map(), RowBT::Constant(inv * cfg.reward_scale),
+                       w.dlogits.map());
+    RewardHead::backward(p.reward, w.rew_c, w.head_w, w.feat.map(), w.rew_logits.map(), w.dlogits.map(),
+                         w.dfeat.map(), g.reward);
+    w.dlogits.map().setZero();
+    Two::loss_backward(w.cost_logits.map(), w.cost.map(), (w.w_cost.map() * (inv * cfg.cost_scale)).eval(),
+                       w.dlogits.map());
+    RewardHead::backward(p.cost, w.cost_c, w.head_w, w.feat.map(), w.cost_logits.map(), w.dlogits.map(),
+                         w.dfeat.map(), g.cost);
+    w.dcont.map().setZero();
+    Bernoulli<S>::loss_backward(w.cont_logit.map(), w.cont.map(), RowBT::Constant(inv * cfg.cont_scale),
+                                w.dcont.map());
+    ContHead::backward(p.cont, w.cont_c, w.cont_w, w.feat.map(), w.cont_logit.map(), w.dcont.map(), w.dfeat.map(),
+                       g.cont);
+    Codec::decode_backward(p.codec, w.feat.map(), w.obs.map(), w.dec, RowBT::Constant(inv * cfg.decoder_scale),
+                           w.dfeat.map(), g.codec);
+    // Reverse sweep over time.
+    w.dembed.map().setZero();
+    w.carry_h.map().setZero();
+    w.carry_z.map().setZero();
+    w.dh0.map().setZero();
+    using RowB = Eigen::Matrix<S, 1, B>;
+    for (int t = T - 1; t >= 0; --t) {
+      auto& ic = w.img[t];
+      auto& oc = w.post[t];
+      const auto dft = w.dfeat.map().template middleCols<B>(t * B);
+      w.dh.map() = dft.template topRows<D>() + w.carry_h.map();
+      w.dz.map() = dft.template bottomRows<SK>() + w.carry_z.map();
+      w.dpost.map().setZero();
+      Dist::sample_backward(oc.post.map(), w.dz.map(), w.dpost.map());
+      w.dprior.map().setZero();
+      Dist::balanced_kl_backward(cfg.kl, oc.post.map(), ic.prior.map(), RowB::Constant(inv), w.dpost.map(),
+                                 w.dprior.map());
+      R::posterior_backward(p.rssm, oc, w.rw, w.dpost.map(), w.dh.map(),
+                            w.dembed.map().template middleCols<B>(t * B), g.rssm);
+      w.carry_h.map().setZero();
+      w.carry_z.map().setZero();
+      R::img_step_backward(p.rssm, ic, w.rw, w.hprev[t].map(), w.dh.map(), w.dprior.map(), w.carry_h.map(),
+                           w.carry_z.map(), nn::skip, g.rssm);
+      // Columns that started from the initial state: h_{t−1} was h0 (gradient
+      // into w), z_{t−1} was its mode (no gradient); nothing flows further back.
+      for (int b = 0; b < B; ++b)
+        if (w.first(0, t * B + b) != S(0)) {
+          w.dh0.map().col(0) += w.carry_h.map().col(b);
+          w.carry_h.map().col(b).setZero();
+          w.carry_z.map().col(b).setZero();
+        }
+    }
+    R::initial_backward(w.init, w.dh0.map(), g.rssm);
+    Codec::encode_backward(p.codec, w.enc, w.embed.map(), w.dembed.map(), g.codec);
+  }
+};
+
+}  // namespace pig::model
