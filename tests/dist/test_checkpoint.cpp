@@ -185,6 +185,68 @@ TEST_CASE("checkpoint: each corruption is rejected with its own message") {
   }
 }
 
+namespace {
+struct DoubleSet {
+  using Scalar = double;
+  pig::Tensor<double, 2, 3> w;
+  template <class F>
+  void each(F&& f) {
+    f("w", w);
+  }
+};
+struct FloatSet {
+  using Scalar = float;
+  pig::Tensor<float, 2, 3> w;
+  template <class F>
+  void each(F&& f) {
+    f("w", w);
+  }
+};
+}  // namespace
+
+TEST_CASE("checkpoint: double tensors round trip; scalar type and blob size are checked") {
+  const std::string path = path_of("double.ckpt");
+  pig::Bound<DoubleSet> a, b;
+  for (int i = 0; i < 6; ++i) a.set.w.data[i] = 1.0 / (i + 3);
+  std::uint32_t counter = 17;
+  pig::Checkpoint ca;
+  ca.add("x", a).add_value("counter", counter);
+  ca.save(path);
+  std::uint32_t counter_b = 0;
+  pig::Checkpoint cb;
+  cb.add("x", b).add_value("counter", counter_b);
+  cb.load(path);
+  CHECK(std::memcmp(a.set.w.data, b.set.w.data, 6 * sizeof(double)) == 0);
+  CHECK(counter_b == 17);
+
+  // Same names and shapes but float: rejected, naming the scalar types.
+  pig::Bound<FloatSet> f;
+  pig::Checkpoint cf;
+  std::uint32_t counter_f = 0;
+  cf.add("x", f).add_value("counter", counter_f);
+  std::string msg;
+  try {
+    cf.load(path);
+  } catch (const pig::Error& e) {
+    msg = e.what();
+  }
+  CHECK(msg.find("section 'x' stores float64 in the file but float32 here") != std::string::npos);
+
+  // A blob of another size: rejected, naming the blob.
+  pig::Bound<DoubleSet> d;
+  std::uint64_t wide = 0;
+  pig::Checkpoint cd;
+  cd.add("x", d).add_value("counter", wide);
+  msg.clear();
+  try {
+    cd.load(path);
+  } catch (const pig::Error& e) {
+    msg = e.what();
+  }
+  CHECK(msg.find("blob 'counter' is 4 bytes in the file but 8 here") != std::string::npos);
+  CHECK(wide == 0);
+}
+
 TEST_CASE("checkpoint: registration errors and unwritable paths") {
   Run<4> r;
   CHECK_THROWS_AS(r.ck.add("params", r.params), pig::Error);  // duplicate name
