@@ -81,7 +81,8 @@ struct Dense {
       gemm(dx, p.w.map().transpose(), dy, S(1), S(1));
     }
     if constexpr (!is_skip_v<G>) {
-      static_assert(std::is_same_v<G, Grads>, "Dense::backward: g must be this layer's Grads or pig::nn::skip.");
+      static_assert(std::is_base_of_v<Params, G>,
+                    "Dense::backward: g must be this layer's Grads (or Params layout) or pig::nn::skip.");
       gemm(g.w.map(), dy, x.transpose(), S(1), S(1));
       if constexpr (Bias) g.b.map() += dy.rowwise().sum();
     }

@@ -105,7 +105,8 @@ struct LayerNorm {
         out(dx_).col(j).array() += r * (dxhat - mean_dxhat - xhat * mean_dxhat_xhat);
       }
       if constexpr (!is_skip_v<G>) {
-        static_assert(std::is_same_v<G, Grads>, "LayerNorm::backward: g must be this layer's Grads or pig::nn::skip.");
+        static_assert(std::is_base_of_v<Params, G>,
+                      "LayerNorm::backward: g must be this layer's Grads (or Params layout) or pig::nn::skip.");
         g.scale.map().array() += dy.col(j).array() * xhat;
         g.bias.map() += dy.col(j);
       }
