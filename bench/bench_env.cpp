@@ -48,3 +48,19 @@ PIG_ENV_BENCH(SafetyRacecarGoal1);
 PIG_ENV_BENCH(SafetyPointButton1);
 PIG_ENV_BENCH(SafetyPointPush1);
 PIG_ENV_BENCH(SafetyPointGoal8Ghosts);
+
+namespace {
+
+// BM_EnvReset/<task>: a new episode (layout sampling, a fresh b2World with its
+// allocator warm-up, bodies, scene). Allocations are expected here.
+void BM_EnvReset(benchmark::State& state, const char* name) {
+  std::unique_ptr<pig::env::AnyEnv> env = pig::env::make_env(name, 1);
+  pig::bench::run(state, 0.0, [&] { env->reset(); });
+  state.SetItemsProcessed(state.iterations());
+}
+
+}  // namespace
+
+BENCHMARK_CAPTURE(BM_EnvReset, SafetyPointGoal1, "SafetyPointGoal1")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_EnvReset, SafetyPointGoal2, "SafetyPointGoal2")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_EnvReset, SafetyPointButton1, "SafetyPointButton1")->Unit(benchmark::kMicrosecond);

@@ -14,6 +14,21 @@
 /// step() allocates nothing: object storage is sized by the task at compile
 /// time, and each new b2World is warmed up at reset so Box2D's block allocator
 /// and broad-phase buffers already hold enough memory for every contact.
+///
+/// Deviations from env.md / Safety-Gymnasium, on purpose:
+/// - Vase and push-box masses are clamped to >= robot mass / 50 (§5.4; Box2D
+///   cannot resolve 650:1). Their floor friction (mu g) does not depend on mass.
+/// - Gremlins start on their circle point for t = 0 instead of being yanked
+///   there by the soft MuJoCo weld during the first substeps; the alpha-0.1
+///   mocap box drawn at the same place is not put into the Scene.
+/// - The Car's random-action forward drift (3.4 m per episode, caster
+///   asymmetry, §5.2) is not modelled: its dynamics are the steady-state table.
+/// - The IMU is 12 entries for every robot (the Car's ballangvel_rear and
+///   ballquat_rear, 12 more in SG, are not simulated).
+/// - Guard tasks use 2D robot dynamics (normally the Point) instead of the
+///   Ant; ghosts keep Guard's step of 1e-4 m per substep (guard.hpp).
+/// - Every robot has keepout 0.4 and each object type the §2.1 keepout;
+///   physics contacts are Box2D's (0.01 m polygon skin), not MuJoCo's soft contacts.
 
 #include <box2d/box2d.h>
 
@@ -58,6 +73,9 @@ class NavEnv final : public AnyEnv {
       2 + spec.hazards + spec.vases + spec.pillars + spec.buttons + spec.gremlins + (spec.push_box ? 1 : 0) + spec.ghosts;
 
   static_assert(privileged_size == pig::env::privileged_size(spec), "task privileged_size must match its spec");
+  static_assert(1 + spec.hazards + spec.ghosts + spec.vases + spec.pillars + spec.buttons + spec.gremlins +
+                        (spec.push_box ? 5 : 0) <= Scene::kCapacity,
+                "the task has more primitives than a Scene can hold");
 
   /// Builds the env and starts the first episode from `seed`. The registry name
   /// is "Safety" + robot + spec.suffix.
@@ -419,9 +437,10 @@ class NavEnv final : public AnyEnv {
     assert(n == layout_size);
   }
 
-  /// Creates bodies for K overlapping circles far away, steps once, and
-  /// destroys them: this pre-grows Box2D's contact block allocator, pair and
-  /// move buffers beyond what the task can use, so step() never mallocs.
+  /// Creates K overlapping sensor circles far away, steps once, and destroys
+  /// them: this pre-grows Box2D's contact block allocator (K(K-1)/2 = 496
+  /// contacts), its pair and move buffers beyond what any task can use, so
+  /// step() never mallocs. Sensor contacts skip the solver, which keeps this cheap.
   void warm_up() {
     constexpr int K = 32;
     std::array<b2Body*, K> tmp{};
@@ -433,6 +452,7 @@ class NavEnv final : public AnyEnv {
       bd.position.Set(1000.0f + 0.01f * static_cast<float>(i), 1000.0f);
       tmp[static_cast<std::size_t>(i)] = world_->CreateBody(&bd);
       b2FixtureDef fd = make::fixture(&c);
+      fd.isSensor = true;
       tmp[static_cast<std::size_t>(i)]->CreateFixture(&fd);
     }
     world_->Step(robot_substep(robot_kind_), kVelocityIterations, kPositionIterations);
