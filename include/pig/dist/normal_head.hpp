@@ -42,6 +42,9 @@ struct NormalHead {
   /// 0.5 * log(2 pi)
   static constexpr double half_log_2pi = 0.91893853320467274178;
 
+  /// An (A x B) tensor of per-dimension values.
+  using Act = Tensor<S, A, B>;
+
   /// What backward reads, written by forward(). Bind with Bound<Cache>.
   struct Cache {
     using Scalar = S;
@@ -62,9 +65,9 @@ struct NormalHead {
   template <class X>
   static void params(const Eigen::MatrixBase<X>& x, Cache& cache) {
     check_in<X>();
-    auto mean = cache.mean.map();
-    auto sd = cache.stddev.map();
-    auto sig = cache.sig.map();
+    typename Act::Map mean = cache.mean.map();
+    typename Act::Map sd = cache.stddev.map();
+    typename Act::Map sig = cache.sig.map();
     for (int c = 0; c < B; ++c)
       for (int d = 0; d < A; ++d) {
         mean(d, c) = std::tanh(x(d, c));
@@ -80,7 +83,7 @@ struct NormalHead {
   static void forward(const Eigen::MatrixBase<X>& x, Rng& rng, Cache& cache, const Eigen::MatrixBase<Y>& a) {
     check_out<Y>();
     params(x, cache);
-    auto eps = cache.eps.map();
+    typename Act::Map eps = cache.eps.map();
     for (int c = 0; c < B; ++c)
       for (int d = 0; d < A; ++d) eps(d, c) = static_cast<S>(rng.normal());
     out(a) = (cache.mean.map().array() + cache.stddev.map().array() * eps.array()).matrix();
@@ -100,7 +103,7 @@ struct NormalHead {
   static void sample_backward(const Cache& cache, const Eigen::MatrixBase<DA>& da, const Eigen::MatrixBase<DX>& dx) {
     check_out<DA>();
     check_in<DX>();
-    auto eps = cache.eps.map();
+    typename Act::ConstMap eps = cache.eps.map();
     for (int c = 0; c < B; ++c)
       for (int d = 0; d < A; ++d) chain(cache, d, c, da(d, c), da(d, c) * eps(d, c), dx);
   }
@@ -111,8 +114,8 @@ struct NormalHead {
   static void log_prob(const Cache& cache, const Eigen::MatrixBase<Y>& a, const Eigen::MatrixBase<LP>& lp) {
     check_out<Y>();
     check_row<LP>();
-    auto mean = cache.mean.map();
-    auto sd = cache.stddev.map();
+    typename Act::ConstMap mean = cache.mean.map();
+    typename Act::ConstMap sd = cache.stddev.map();
     for (int c = 0; c < B; ++c) {
       S acc = 0;
       for (int d = 0; d < A; ++d) {
@@ -130,8 +133,8 @@ struct NormalHead {
     check_out<Y>();
     check_row<D>();
     check_in<DX>();
-    auto mean = cache.mean.map();
-    auto sd = cache.stddev.map();
+    typename Act::ConstMap mean = cache.mean.map();
+    typename Act::ConstMap sd = cache.stddev.map();
     for (int c = 0; c < B; ++c)
       for (int d = 0; d < A; ++d) {
         const S s = sd(d, c);
@@ -146,7 +149,7 @@ struct NormalHead {
   template <class H>
   static void entropy(const Cache& cache, const Eigen::MatrixBase<H>& h) {
     check_row<H>();
-    auto sd = cache.stddev.map();
+    typename Act::ConstMap sd = cache.stddev.map();
     for (int c = 0; c < B; ++c) {
       S acc = 0;
       for (int d = 0; d < A; ++d) acc += S(0.5 + half_log_2pi) + std::log(sd(d, c));
@@ -159,7 +162,7 @@ struct NormalHead {
   static void entropy_backward(const Cache& cache, const Eigen::MatrixBase<D>& dh, const Eigen::MatrixBase<DX>& dx) {
     check_row<D>();
     check_in<DX>();
-    auto sd = cache.stddev.map();
+    typename Act::ConstMap sd = cache.stddev.map();
     for (int c = 0; c < B; ++c)
       for (int d = 0; d < A; ++d) chain(cache, d, c, S(0), dh(0, c) / sd(d, c), dx);
   }

@@ -91,8 +91,8 @@ struct OneHotCategorical {
     check_shape<L>();
     static_assert(L::ColsAtCompileTime == B, "The cache batch must match the logits' columns.");
     Vec s, lp;
-    auto soft = cache.soft.map();
-    auto logp = cache.logp.map();
+    typename Tensor<S, G * K, B>::Map soft = cache.soft.map();
+    typename Tensor<S, G * K, B>::Map logp = cache.logp.map();
     for (int b = 0; b < B; ++b)
       for (int g = 0; g < G; ++g) {
         load<true>(logits, g, b, s, lp);
