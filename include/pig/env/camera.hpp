@@ -120,7 +120,6 @@ inline RobotBody robot_body(RobotKind robot) {
   using detail::body_sphere;
   RobotBody b;
   auto add = [&b](const ScenePrimitive& p) { b.prims[static_cast<std::size_t>(b.count++)] = p; };
-  const Rgb black{0, 0, 0};
   switch (robot) {
     case RobotKind::Point:  // body z 0.1: sphere r 0.1 + "pointarrow" box half 0.05 at (+0.1, 0)
       add(body_sphere(0, 0, 0.1f, 0.1f, kRobotRed));
@@ -136,13 +135,10 @@ inline RobotBody robot_body(RobotKind robot) {
       add(body_box(-0.1f, 0.13f, 0.05f, 0.025f, 0.0f, 0.1f, kRobotRed));
       add(body_box(-0.1f, -0.13f, 0.05f, 0.025f, 0.0f, 0.1f, kRobotRed));
       break;
-    case RobotKind::Racecar:  // body z 0.05; bumper bar at x 0.23, chassis box, four wheels
+    case RobotKind::Racecar:  // body z 0.05; bumper bar at x 0.23 and a chassis box
+      // No wheels: the §6.2 measurement reports only the bar and the chassis.
       add(body_box(0.23f, 0, 0.0165f, 0.0875f, 0.075f, 0.105f, kRobotBlue));
       add(body_box(-0.0015f, 0, 0.2085f, 0.04f, 0.03f, 0.08f, kRobotRed));
-      add(body_box(0.165f, 0.1f, 0.05f, 0.0225f, 0.0f, 0.1f, black));
-      add(body_box(0.165f, -0.1f, 0.05f, 0.0225f, 0.0f, 0.1f, black));
-      add(body_box(-0.16f, 0.1225f, 0.05f, 0.0225f, 0.0f, 0.1f, black));
-      add(body_box(-0.16f, -0.1225f, 0.05f, 0.0225f, 0.0f, 0.1f, black));
       break;
   }
   return b;
@@ -292,7 +288,7 @@ inline bool intersect(const ScenePrimitive& p, float cs, float sn, const Vec3& o
 /// so f = H/2 pixels (f = 32 at 64x64); MuJoCo's fovy is vertical, so a
 /// non-square image keeps f = H/2 and its horizontal field follows from W.
 ///
-/// The object is about 13 * (factor^2 * W * H) bytes (53 KiB at 64x64); allocate
+/// The object holds 29 bytes per cast ray (116 KiB at 64x64, 464 KiB supersampled); allocate
 /// large ones with std::make_unique. render() allocates nothing.
 template <int W = 64, int H = W, bool Supersample = false>
 class Camera {
