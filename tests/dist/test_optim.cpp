@@ -77,6 +77,8 @@ TEST_CASE("adam: two steps against a hand-worked update") {
   CHECK(p.set.b(0) == doctest::Approx(-1.8329941).epsilon(1e-7));
   // The gradients are read, not modified.
   CHECK(g.set.a(0) == 1.0);
+  // The padding between the two tensors' aligned slices stays zero.
+  for (std::size_t i = 1; i < p.buffer.tensors()[1].offset; ++i) CHECK(p.buffer.data()[i] == 0.0);
 
   // float gives the same numbers to float precision.
   pig::AdamGroup<Two<float>> optf("test_f", cfg);
