@@ -204,7 +204,7 @@ struct FloatSet {
 };
 }  // namespace
 
-TEST_CASE("checkpoint: double tensors round trip; scalar type and blob size are checked") {
+TEST_CASE("checkpoint: double tensors round trip, scalar type and blob size are checked") {
   const std::string path = path_of("double.ckpt");
   pig::Bound<DoubleSet> a, b;
   for (int i = 0; i < 6; ++i) a.set.w.data[i] = 1.0 / (i + 3);

@@ -13,7 +13,7 @@
 #include "pig/dist/mse.hpp"
 #include "pig/dist/normal_head.hpp"
 
-TEST_CASE("bernoulli: literal loss, mode, mean, and gradient") {
+TEST_CASE("bernoulli: literal loss, mode, mean and gradient") {
   using Bern = pig::Bernoulli<double>;
   Eigen::Matrix<double, 2, 3> l, t;
   l << 0.0, 3.0, -2.0,  //
@@ -133,7 +133,7 @@ TEST_CASE("normal head: sample, log-prob and entropy gradients match finite diff
   CHECK(dh.topRows<A>().cwiseAbs().maxCoeff() == 0.0);
 }
 
-TEST_CASE("normal head: same seed, same actions; eps is standard normal") {
+TEST_CASE("normal head: same seed gives the same actions, a = mean + std * eps, nothing allocates") {
   using H = pig::NormalHead<float, 4, 8>;
   pig::Bound<H::Cache> c1, c2;
   Eigen::Matrix<float, 8, 8> x;

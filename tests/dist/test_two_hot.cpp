@@ -126,7 +126,7 @@ TEST_CASE("two-hot: mean gradient matches finite differences") {
   }, 1e-6, 1e-4);
 }
 
-TEST_CASE("two-hot: small bin counts and float instantiate; nothing allocates") {
+TEST_CASE("two-hot: small bin counts and float instantiate, nothing allocates") {
   using T63 = pig::TwoHot<float, 63>;
   CHECK(T63::bins()(31) == 0.0f);
   using T = pig::TwoHot<float>;
