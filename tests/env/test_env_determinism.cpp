@@ -61,7 +61,9 @@ TEST_CASE("determinism: same seed, same actions -> identical trajectories; reset
 }
 
 TEST_CASE("step allocates nothing after reset (physics, contacts, respawns, sensors, privileged, scene)") {
-  REQUIRE(pig::test::counts_malloc());
+  // Box2D allocates with malloc; sanitizer builds count only operator new, so
+  // the full check is the plain Release build.
+  if (!pig::test::counts_malloc()) MESSAGE("sanitized build: only operator new is counted");
   for (const std::string& name : known_tasks()) {
     CAPTURE(name);
     auto env = make_env(name, 3);
