@@ -476,3 +476,44 @@ TEST_CASE("camera: an object reaching behind the camera plane is still drawn") {
   CHECK(is_black(pixel(img.data(), 20, 20)));
   CHECK(cam->depth(20, 0) < 0.3f);
 }
+
+TEST_CASE("camera: translucent faces of overlapping objects blend far to near per pixel") {
+  auto cam = std::make_unique<Cam>(RobotKind::Point);
+  Image64 img;
+  Scene s = point_scene();
+  ScenePrimitive g;  // goal column, as in the translucency test
+  g.shape = Shape::Cylinder;
+  g.kind = ObjectKind::Goal;
+  g.x = 1.3f;
+  g.radius = 0.3f;
+  g.z_bottom = 0.01f;
+  g.z_top = 0.31f;
+  g.color = {0, 1, 0};
+  g.alpha = 0.25f;
+  ScenePrimitive b;  // a red translucent box poking out of the column's back wall
+  b.shape = Shape::Box;
+  b.kind = ObjectKind::PushBox;
+  b.x = 1.55f;
+  b.half_x = b.half_y = 0.1f;
+  b.z_bottom = 0;
+  b.z_top = 0.2f;
+  b.color = {1, 0, 0};
+  b.alpha = 0.25f;
+  s.add(g);
+  s.add(b);
+  cam->render(s, img.data());
+  // Pixel (23, 32): goal front wall at t = 0.974, box front x = 1.45 (t = 1.412, z 0.074),
+  // goal back wall t = 1.557, box back x = 1.65 (t = 1.606, z 0.050), then a light floor
+  // square at t = 2.004. Lit: walls 255*0.4962 = 126.5 green, box 255*(0.1 + 0.4*0.99258)
+  // = 126.7 red. Far to near from (241,233,218): box back, goal back, box front, goal front
+  // -> (113.4, 123.2, 69.0). Near to far would give (125.8, 110.8, 69.0); object by object
+  // (goal then box) (131.7, 104.9, 69.0), (box then goal) (107.4, 129.1, 69.0).
+  check_px(pixel(img.data(), 23, 32), 113, 123, 69, 1);
+  // Scene order does not matter.
+  Scene s2 = point_scene();
+  s2.add(b);
+  s2.add(g);
+  Image64 img2;
+  cam->render(s2, img2.data());
+  CHECK(img == img2);
+}

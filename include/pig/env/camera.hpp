@@ -534,59 +534,68 @@ class Camera {
   }
 
   /// Translucent objects (goal column, push box): a primitive, or the union of
-  /// primitives sharing a non-zero group. Far to near by centre distance; each
-  /// pixel blends the exit (back) face, then the entry (front) face, where they
-  /// are in front of the opaque depth: C = (1 - a) C + a lit, twice, which is the
-  /// measured 0.5625 factor for a = 0.25 (env.md §6.2). Translucent faces do not
-  /// write depth.
+  /// primitives sharing a non-zero group. Each object has an entry (front) and an
+  /// exit (back) face along a pixel's ray; every face in front of the opaque depth
+  /// is blended far to near, per pixel: C = (1 - a) C + a lit. Two faces give the
+  /// measured 0.5625 factor for a = 0.25 (env.md §6.2), and a push box inside the
+  /// goal column interleaves correctly. Translucent faces do not write depth.
   void draw_translucent(const Scene& scene, const Frame& fr) {
     int n_obj = 0;
     for (int k = 0; k < scene.count; ++k) {
       const ScenePrimitive& p = scene.prims[static_cast<std::size_t>(k)];
       if (p.shape == Shape::FloorDisc || p.kind == ObjectKind::Robot || !(p.alpha < 1.0f)) continue;
+      int a0, a1, b0, b1;
+      if (!screen_rect(p, fr, a0, a1, b0, b1)) continue;
       // Key: the group, or a unique key per ungrouped primitive.
       const int key = p.group != 0 ? p.group : 256 + k;
       int o = 0;
       while (o < n_obj && obj_key_[static_cast<std::size_t>(o)] != key) ++o;
+      const std::size_t so = static_cast<std::size_t>(o);
       if (o == n_obj) {
-        obj_key_[static_cast<std::size_t>(o)] = key;
-        obj_first_[static_cast<std::size_t>(o)] = -1;
-        obj_cx_[static_cast<std::size_t>(o)] = obj_cy_[static_cast<std::size_t>(o)] = 0;
-        obj_n_[static_cast<std::size_t>(o)] = 0;
+        obj_key_[so] = key;
+        obj_first_[so] = -1;
+        obj_rect_[so] = {render_width, -1, render_height, -1};
         ++n_obj;
       }
       // Singly linked list of members through next_.
-      next_[static_cast<std::size_t>(k)] = obj_first_[static_cast<std::size_t>(o)];
-      obj_first_[static_cast<std::size_t>(o)] = k;
+      next_[static_cast<std::size_t>(k)] = obj_first_[so];
+      obj_first_[so] = k;
       obj_cos_[static_cast<std::size_t>(k)] = std::cos(p.yaw);
       obj_sin_[static_cast<std::size_t>(k)] = std::sin(p.yaw);
-      obj_cx_[static_cast<std::size_t>(o)] += p.x;
-      obj_cy_[static_cast<std::size_t>(o)] += p.y;
-      obj_n_[static_cast<std::size_t>(o)] += 1;
+      std::array<int, 4>& r = obj_rect_[so];
+      r = {std::min(r[0], a0), std::max(r[1], a1), std::min(r[2], b0), std::max(r[3], b1)};
     }
+    if (n_obj == 0) return;
+    int i0 = render_width, i1 = -1, j0 = render_height, j1 = -1;
     for (int o = 0; o < n_obj; ++o) {
-      const std::size_t so = static_cast<std::size_t>(o);
-      const float mx = obj_cx_[so] / static_cast<float>(obj_n_[so]) - fr.c.x;
-      const float my = obj_cy_[so] / static_cast<float>(obj_n_[so]) - fr.c.y;
-      obj_dist_[so] = mx * mx + my * my;
-      order_[so] = o;
+      const std::array<int, 4>& r = obj_rect_[static_cast<std::size_t>(o)];
+      i0 = std::min(i0, r[0]);
+      i1 = std::max(i1, r[1]);
+      j0 = std::min(j0, r[2]);
+      j1 = std::max(j1, r[3]);
     }
-    std::sort(order_.begin(), order_.begin() + n_obj,
-              [this](int a, int b) { return obj_dist_[static_cast<std::size_t>(a)] > obj_dist_[static_cast<std::size_t>(b)]; });
-    for (int oi = 0; oi < n_obj; ++oi) {
-      const int o = order_[static_cast<std::size_t>(oi)];
-      int i0 = render_width, i1 = -1, j0 = render_height, j1 = -1;
-      for (int k = obj_first_[static_cast<std::size_t>(o)]; k >= 0; k = next_[static_cast<std::size_t>(k)]) {
-        int a0, a1, b0, b1;
-        if (!screen_rect(scene.prims[static_cast<std::size_t>(k)], fr, a0, a1, b0, b1)) continue;
-        i0 = std::min(i0, a0);
-        i1 = std::max(i1, a1);
-        j0 = std::min(j0, b0);
-        j1 = std::max(j1, b1);
-      }
-      for (int j = j0; j <= j1; ++j) {
-        for (int i = i0; i <= i1; ++i) {
-          const Vec3 d = ray(fr, j, i);
+    struct Face {
+      float t;
+      float lit[3];
+      float alpha;
+    };
+    std::array<Face, 2 * Scene::kCapacity> faces;
+    for (int j = j0; j <= j1; ++j) {
+      for (int i = i0; i <= i1; ++i) {
+        const std::size_t px = static_cast<std::size_t>(j) * render_width + static_cast<std::size_t>(i);
+        const float opaque = depth_[px];
+        const Vec3 d = ray(fr, j, i);
+        int n_faces = 0;
+        auto push = [&](float t, const ScenePrimitive& p, const Vec3& n) {
+          if (!(t > kNear && t < opaque)) return;
+          Face& f = faces[static_cast<std::size_t>(n_faces++)];
+          f.t = t;
+          f.alpha = p.alpha;
+          shade(p.color, n, d, f.lit);
+        };
+        for (int o = 0; o < n_obj; ++o) {
+          const std::array<int, 4>& r = obj_rect_[static_cast<std::size_t>(o)];
+          if (i < r[0] || i > r[1] || j < r[2] || j > r[3]) continue;
           // Union of the members: first entry, last exit.
           float t_in = kInf, t_out = -kInf;
           Vec3 n_in, n_out;
@@ -594,9 +603,9 @@ class Camera {
           const ScenePrimitive* p_out = nullptr;
           detail::Hit h;
           for (int k = obj_first_[static_cast<std::size_t>(o)]; k >= 0; k = next_[static_cast<std::size_t>(k)]) {
-            const ScenePrimitive& p = scene.prims[static_cast<std::size_t>(k)];
-            if (!detail::intersect(p, obj_cos_[static_cast<std::size_t>(k)], obj_sin_[static_cast<std::size_t>(k)], fr.c, d, h))
-              continue;
+            const std::size_t sk = static_cast<std::size_t>(k);
+            const ScenePrimitive& p = scene.prims[sk];
+            if (!detail::intersect(p, obj_cos_[sk], obj_sin_[sk], fr.c, d, h)) continue;
             if (h.t_in < t_in) {
               t_in = h.t_in;
               n_in = h.n_in;
@@ -609,18 +618,21 @@ class Camera {
             }
           }
           if (p_out == nullptr) continue;
-          const std::size_t px = static_cast<std::size_t>(j) * render_width + static_cast<std::size_t>(i);
-          float* c = &color_[3 * px];
-          float lit[3];
-          if (t_out > kNear && t_out < depth_[px]) {
-            shade(p_out->color, n_out, d, lit);
-            blend(c, lit, p_out->alpha);
-          }
-          if (t_in > kNear && t_in < depth_[px]) {
-            shade(p_in->color, n_in, d, lit);
-            blend(c, lit, p_in->alpha);
-          }
+          push(t_out, *p_out, n_out);
+          push(t_in, *p_in, n_in);
         }
+        // Insertion sort, farthest first (a handful of faces).
+        for (int a = 1; a < n_faces; ++a) {
+          const Face f = faces[static_cast<std::size_t>(a)];
+          int b = a - 1;
+          while (b >= 0 && faces[static_cast<std::size_t>(b)].t < f.t) {
+            faces[static_cast<std::size_t>(b + 1)] = faces[static_cast<std::size_t>(b)];
+            --b;
+          }
+          faces[static_cast<std::size_t>(b + 1)] = f;
+        }
+        float* c = &color_[3 * px];
+        for (int a = 0; a < n_faces; ++a) blend(c, faces[static_cast<std::size_t>(a)].lit, faces[static_cast<std::size_t>(a)].alpha);
       }
     }
   }
@@ -676,9 +688,10 @@ class Camera {
   std::array<float, render_pixels * 3> mask_rgb_; // self overlay colours
   std::array<std::uint8_t, render_pixels> mask_on_;
   // Translucent-object scratch (one entry per primitive at most).
-  std::array<int, Scene::kCapacity> obj_key_{}, obj_first_{}, obj_n_{}, order_{}, next_{};
-  std::array<float, Scene::kCapacity> obj_cx_{}, obj_cy_{}, obj_dist_{};
-  std::array<float, Scene::kCapacity> obj_cos_{}, obj_sin_{};  // per primitive index
+  std::array<int, Scene::kCapacity> obj_key_{}, obj_first_{};   // per translucent object
+  std::array<std::array<int, 4>, Scene::kCapacity> obj_rect_{}; // i0, i1, j0, j1 per object
+  std::array<int, Scene::kCapacity> next_{};                     // per primitive index
+  std::array<float, Scene::kCapacity> obj_cos_{}, obj_sin_{};    // per primitive index
 };
 
 }  // namespace pig::env
