@@ -416,3 +416,30 @@ TEST_CASE("action repeat: privileged past actions are agent actions") {
   CHECK(priv[kPastActionOffset + 3] == -0.25f);
   CHECK(priv[kPastActionOffset + 4] == 0.0f);
 }
+
+TEST_CASE("the next goal button is drawn uniformly from all 4 and can repeat (env.md §2.3)") {
+  NavEnv<ButtonTask<0>> env(RobotKind::Point, 14);
+  park_all(env);
+  env.place_object(ObjectKind::Button, 0, Vec2{0, 0});
+  env.set_goal_button(0);
+  env.place_robot(Pose{-0.199f, 0, kPi});  // resting against button 0 (touching)
+  int presses = 0, repeats = 0;
+  int picked[4] = {0, 0, 0, 0};
+  for (int i = 0; i < 400; ++i) {
+    const int before = env.goal_button();
+    const StepResult r = env.step(kZero);
+    // Only button 0 is touched, so a press happens exactly when it is the goal.
+    CHECK(r.goal_achieved == (before == 0));
+    if (r.goal_achieved) {
+      ++presses;
+      ++picked[env.goal_button()];
+      if (env.goal_button() == 0) ++repeats;
+    }
+    if (!r.goal_achieved && before != 0) env.set_goal_button(0);  // come back to button 0
+  }
+  CHECK(presses > 200);  // 400 / (1 x 1/4 + 2 x 3/4) = 229 expected
+  // Each pick is uniform over 4 buttons: about a quarter of presses repeat.
+  CHECK(repeats > presses / 4 - 40);
+  CHECK(repeats < presses / 4 + 40);
+  for (int k = 1; k < 4; ++k) CHECK(picked[k] > presses / 4 - 40);
+}
