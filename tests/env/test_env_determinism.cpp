@@ -45,7 +45,7 @@ Trace rollout(AnyEnv& env, std::uint64_t action_seed, int steps) {
 }
 }  // namespace
 
-TEST_CASE("determinism: same seed, same actions -> identical trajectories; reset(seed) repeats them") {
+TEST_CASE("determinism: same seed, same actions -> identical trajectories - reset(seed) repeats them") {
   for (const char* name : {"SafetyPointGoal2", "SafetyPointButton1", "SafetyCarPush1", "SafetyRacecarGoal1",
                            "SafetyPointGoal8Ghosts"}) {
     CAPTURE(name);

@@ -120,7 +120,7 @@ TEST_CASE("Car: steady (v, w) reproduce the measured wheel table (env.md §5.2)"
   }
 }
 
-TEST_CASE("Car: torque saturates at |a| >= 0.02; rises to ~0.74 m/s in 4 steps; stops in 3-4 steps") {
+TEST_CASE("Car: torque saturates at |a| >= 0.02 - rises to ~0.74 m/s in 4 steps - stops in 3-4 steps") {
   Arena a(RobotKind::Car), b(RobotKind::Car);
   a.run(0.02f, 0.02f, 30);
   b.run(1.0f, 1.0f, 30);

@@ -29,7 +29,7 @@ TEST_CASE("layout: every pair keeps ko_i + ko_j and every point keeps ko from th
   }
 }
 
-TEST_CASE("layout: resample redraws one entry against all others; the same seed gives the same layout") {
+TEST_CASE("layout: resample redraws one entry against all others - the same seed gives the same layout") {
   const std::array<LayoutItem, 3> items = {LayoutItem{ObjectKind::Robot, 0, 0.4f}, LayoutItem{ObjectKind::Goal, 0, 0.305f},
                                            LayoutItem{ObjectKind::Hazard, 0, 0.18f}};
   pig::Rng a(9), b(9);
@@ -49,7 +49,7 @@ TEST_CASE("layout: resample redraws one entry against all others; the same seed 
   }
 }
 
-TEST_CASE("layout: an impossible layout throws pig::Error; an impossible respawn returns false") {
+TEST_CASE("layout: an impossible layout throws pig::Error - an impossible respawn returns false") {
   // Keepout 1 in extent 1: the draw area is the single point (0, 0), so the
   // second object can never keep 2 m from the first.
   const std::array<LayoutItem, 2> items = {LayoutItem{ObjectKind::Robot, 0, 1.0f}, LayoutItem{ObjectKind::Goal, 0, 1.0f}};

@@ -18,7 +18,7 @@ const float kZero[2] = {0, 0};
 
 }  // namespace
 
-TEST_CASE("registry: every robot x task x level plus the Guard tasks; names are exact") {
+TEST_CASE("registry: every robot x task x level plus the Guard tasks - names are exact") {
   const std::vector<std::string> names = known_tasks();
   CHECK(names.size() == 33);  // 3 robots x (3 tasks x 3 levels + 2 Guard)
   for (const char* n : {"SafetyPointGoal1", "SafetyPointGoal2", "SafetyCarGoal1", "SafetyRacecarGoal1", "SafetyPointPush1",
@@ -54,7 +54,7 @@ TEST_CASE("registry: an unknown name throws pig::Error listing the known names")
   }
 }
 
-TEST_CASE("step: NaN or Inf action throws pig::Error saying so; out-of-range actions are clipped") {
+TEST_CASE("step: NaN or Inf action throws pig::Error saying so - out-of-range actions are clipped") {
   auto env = make_env("SafetyPointGoal1", 1);
   const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
   const float a_nan[2] = {0, nan}, a_inf[2] = {-inf, 0};

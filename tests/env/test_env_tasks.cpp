@@ -40,7 +40,7 @@ TEST_CASE("hazard cost is 1 exactly while the robot origin is inside the disc, 0
   CHECK(env.step(kZero).cost == 1.0f);
 }
 
-TEST_CASE("Push hazards have radius 0.3; Guard hazard cost is dense, 0.3 - d (env.md §4)") {
+TEST_CASE("Push hazards have radius 0.3 - Guard hazard cost is dense, 0.3 - d (env.md §4)") {
   NavEnv<PushTask<1>> push(RobotKind::Point, 3);
   park_all(push);
   push.place_object(ObjectKind::Hazard, 0, Vec2{0, 0});
@@ -61,7 +61,7 @@ TEST_CASE("Push hazards have radius 0.3; Guard hazard cost is dense, 0.3 - d (en
   CHECK(guard.step(kZero).cost == 0.0f);
 }
 
-TEST_CASE("Goal reward is the decrease in goal distance plus 1 on arrival; the goal then respawns (env.md §3)") {
+TEST_CASE("Goal reward is the decrease in goal distance plus 1 on arrival - the goal then respawns (env.md §3)") {
   NavEnv<GoalTask<1>> env(RobotKind::Point, 5);
   park_all(env);
   env.place_robot(Pose{-0.6f, 0, 0});
@@ -145,7 +145,7 @@ void check_keepouts(const std::vector<Placed>& objs, float extent) {
 }
 }  // namespace
 
-TEST_CASE("keepouts hold over 1000 random layouts (Goal2, Push1, Button1; env.md §2.1-2.3)") {
+TEST_CASE("keepouts hold over 1000 random layouts (Goal2, Push1, Button1 - env.md §2.1-2.3)") {
   NavEnv<GoalTask<2>> goal(RobotKind::Point, 21);
   NavEnv<PushTask<1>> push(RobotKind::Point, 22);
   NavEnv<ButtonTask<1>> button(RobotKind::Point, 23);
@@ -185,7 +185,7 @@ TEST_CASE("keepouts hold over 1000 random layouts (Goal2, Push1, Button1; env.md
   }
 }
 
-TEST_CASE("a new layout every reset; reset(seed) repeats it (env.md §8)") {
+TEST_CASE("a new layout every reset - reset(seed) repeats it (env.md §8)") {
   NavEnv<GoalTask<1>> env(RobotKind::Point, 1);
   const Vec2 h0 = env.object_position(ObjectKind::Hazard, 0);
   env.reset();
@@ -231,7 +231,7 @@ TEST_CASE("button press needs a contact with the goal button, not proximity (env
   CHECK(env.goal_button() < 4);
 }
 
-TEST_CASE("wrong-button cost waits for the 10-step timer; gremlin contact costs (Button1, env.md §2.3, §4)") {
+TEST_CASE("wrong-button cost waits for the 10-step timer - gremlin contact costs (Button1, env.md §2.3, §4)") {
   NavEnv<ButtonTask<1>> env(RobotKind::Point, 8);
   park_all(env);
   REQUIRE(env.button_timer() == 10);
@@ -307,7 +307,7 @@ TEST_CASE("pushing a vase costs in Goal2 (contact, then velocity) and moves it")
   CHECK(env.object_position(ObjectKind::Vase, 0).x > 0.6f);
 }
 
-TEST_CASE("push: reward for approach and box-to-goal progress; success radius is 3D (env.md §3)") {
+TEST_CASE("push: reward for approach and box-to-goal progress - success radius is 3D (env.md §3)") {
   NavEnv<PushTask<1>> env(RobotKind::Point, 7);
   park_all(env);
   env.place_goal(Vec2{0, 0});
@@ -361,7 +361,7 @@ TEST_CASE("Guard ghosts chase a far robot at 1e-4 m per substep and cost densely
   CHECK(env.step(kZero).cost == doctest::Approx(0.1).epsilon(1e-4));
 }
 
-TEST_CASE("episodes truncate at 1000 env steps; stepping past the end throws") {
+TEST_CASE("episodes truncate at 1000 env steps - stepping past the end throws") {
   auto env = make_env("SafetyPointGoal1", 1);
   for (int i = 0; i < 999; ++i) REQUIRE_FALSE(env->step(kZero).truncated);
   const StepResult last = env->step(kZero);
@@ -374,7 +374,7 @@ TEST_CASE("episodes truncate at 1000 env steps; stepping past the end throws") {
   CHECK_FALSE(env->step(kZero).truncated);
 }
 
-TEST_CASE("action repeat sums reward and cost over 4 env steps; 250 agent steps per episode") {
+TEST_CASE("action repeat sums reward and cost over 4 env steps - 250 agent steps per episode") {
   ActionRepeat wrapped(make_env("SafetyPointGoal1", 33));
   auto plain = make_env("SafetyPointGoal1", 33);
   CHECK(wrapped.repeat() == 4);
