@@ -42,6 +42,8 @@ class TopDown {
   std::size_t image_bytes() const { return static_cast<std::size_t>(width_) * static_cast<std::size_t>(height_) * 3; }
   /// Pixels per metre.
   float scale() const { return scale_; }
+  /// Metres from the image centre to the nearer image edge.
+  float half_extent() const { return half_; }
 
   /// Renders into `out` (height x width x 3 uint8, row 0 at the top = north).
   /// Allocates nothing.
