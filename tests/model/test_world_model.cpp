@@ -131,7 +131,7 @@ TEST_CASE("world model: is_first resets to the learned initial state") {
   CHECK(w.img[3].h.map().col(0) != w.img[0].h.map().col(0));
 }
 
-TEST_CASE("world model: overfitting a fixed batch lowers the loss; updates allocate nothing") {
+TEST_CASE("world model: overfitting a fixed batch lowers the loss and updates allocate nothing") {
   using WM = TinyWM<float>;
   Fixture<WM> fx;
   pig::AdamConfig ac;

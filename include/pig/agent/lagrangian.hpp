@@ -64,8 +64,8 @@ struct AugmentedLagrangian {
   /// ∂Ĵ_c,n / ∂C^λ_{k,n} (the same for every k).
   double episode_cost_grad(int H) const { return cfg.estimator == CostEstimator::PessimisticSum ? 1.0 : 1.0 / H; }
 
-  /// Computes Ψ from the mean estimated episode cost and advances λ and μ.
-  Step update(double mean_episode_cost) {
+  /// Ψ and its slope for the current λ_k, μ_k, without advancing them.
+  Step evaluate(double mean_episode_cost) const {
     Step s;
     s.j_c = mean_episode_cost;
     s.g = mean_episode_cost - cfg.cost_limit;
@@ -80,7 +80,13 @@ struct AugmentedLagrangian {
       s.psi = -lambda * lambda / (2 * mu);
       s.dpsi_dg = 0;
     }
-    lambda = std::max(0.0, cond);
+    return s;
+  }
+
+  /// Computes Ψ from the mean estimated episode cost and advances λ and μ.
+  Step update(double mean_episode_cost) {
+    const Step s = evaluate(mean_episode_cost);
+    lambda = std::max(0.0, s.lambda + s.mu * s.g);
     mu = std::clamp(mu * (1 + cfg.growth), mu, cfg.mu_max);
     return s;
   }
