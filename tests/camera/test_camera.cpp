@@ -13,6 +13,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -516,4 +517,25 @@ TEST_CASE("camera: translucent faces of overlapping objects blend far to near pe
   Image64 img2;
   cam->render(s2, img2.data());
   CHECK(img == img2);
+}
+
+TEST_CASE("camera: bad poses are errors, far-off or non-finite primitives are harmless") {
+  auto cam = std::make_unique<Cam>(RobotKind::Point);
+  Image64 img;
+  Scene s = point_scene();
+  s.robot_yaw = std::nanf("");
+  CHECK_THROWS_AS(cam->render(s, img.data()), pig::Error);
+  s = point_scene();
+  s.robot_x = std::numeric_limits<float>::infinity();
+  CHECK_THROWS_AS(cam->render(s, img.data()), pig::Error);
+  // Objects 1e30 m away or at NaN draw nothing; the image equals the empty scene's.
+  Image64 empty;
+  s = point_scene();
+  cam->render(s, empty.data());
+  s.add(hazard(1e30f, 0.0f, 1e29f));
+  s.add(hazard(std::nanf(""), 0.0f));
+  s.add(pillar(1e30f, -1e30f));
+  s.add(vase(std::nanf(""), 1.0f));
+  cam->render(s, img.data());
+  CHECK(img == empty);
 }

@@ -16,7 +16,8 @@
 ///     above the horizon), flat discs (hazards, ghosts) blended onto it;
 ///  2. opaque objects with a per-pixel depth buffer (depth = distance along the
 ///     optical axis, metres);
-///  3. translucent objects (goal column, push box), far to near, two faces each;
+///  3. translucent objects (goal column, push box): entry and exit faces, sorted
+///     per pixel and blended far to near;
 ///  4. the robot's own body (a mask precomputed at construction);
 ///  5. optional 2x2 box-average supersampling, then rounding to uint8.
 ///
@@ -324,6 +325,10 @@ class Camera {
               " differs from the camera's ", static_cast<int>(robot_));
     PIG_CHECK(scene.count >= 0 && scene.count <= Scene::kCapacity, "Camera::render: scene count ", scene.count,
               " out of range");
+    PIG_CHECK(std::isfinite(scene.robot_x) && std::isfinite(scene.robot_y) && std::isfinite(scene.robot_yaw),
+              "Camera::render: non-finite robot pose (", scene.robot_x, ", ", scene.robot_y, ", ", scene.robot_yaw, ")");
+    PIG_CHECK(std::isfinite(scene.floor_half) && scene.floor_half >= 0, "Camera::render: bad floor_half ",
+              scene.floor_half);
     const Frame fr = make_frame(scene.robot_x, scene.robot_y, scene.robot_yaw, pose_);
     cast_floor(scene, fr);
     for (int k = 0; k < scene.count; ++k) {
@@ -441,10 +446,13 @@ class Camera {
         const float ex = x0 - p.x, ey = y0 - p.y;
         const float b = ex * dx + ey * dy, cc = ex * ex + ey * ey - p.radius * p.radius;
         const float disc = b * b - a * cc;
-        if (disc < 0) continue;
+        if (!(disc >= 0)) continue;  // also skips NaN (a disc at a non-finite position)
         const float sq = std::sqrt(disc);
-        const int i0 = std::max(0, static_cast<int>(std::ceil((-b - sq) / a)));
-        const int i1 = std::min(render_width - 1, static_cast<int>(std::floor((-b + sq) / a)));
+        // Clamp in float before converting: far-off discs give huge column bounds.
+        const float lo = std::max(0.0f, std::ceil((-b - sq) / a));
+        const float hi = std::min(static_cast<float>(render_width - 1), std::floor((-b + sq) / a));
+        if (!(lo <= hi)) continue;
+        const int i0 = static_cast<int>(lo), i1 = static_cast<int>(hi);
         // (1 - alpha)^2: a flat cylinder shows two alpha faces (env.md §6.2: 0.5625).
         const float keep = (1.0f - p.alpha) * (1.0f - p.alpha);
         const float add[3] = {(1.0f - keep) * 255.0f * p.color.r, (1.0f - keep) * 255.0f * p.color.g,

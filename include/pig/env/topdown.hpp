@@ -50,6 +50,8 @@ class TopDown {
   void render(const Scene& scene, std::uint8_t* out) const {
     PIG_CHECK(scene.count >= 0 && scene.count <= Scene::kCapacity, "TopDown::render: scene count ", scene.count,
               " out of range");
+    PIG_CHECK(std::isfinite(scene.robot_x) && std::isfinite(scene.robot_y) && std::isfinite(scene.robot_yaw),
+              "TopDown::render: non-finite robot pose");
     draw_floor(scene, out);
     // Flat discs first, then solids from low to high tops (a simple painter's order).
     for (int k = 0; k < scene.count; ++k) {
@@ -102,10 +104,14 @@ class TopDown {
 
   /// Clamped pixel rectangle covering world box [x0,x1] x [y0,y1]; false if empty.
   bool rect(float x0, float x1, float y0, float y1, int& i0, int& i1, int& j0, int& j1) const {
-    i0 = std::max(0, static_cast<int>(std::floor(px(x0))));
-    i1 = std::min(width_ - 1, static_cast<int>(std::ceil(px(x1))));
-    j0 = std::max(0, static_cast<int>(std::floor(py(y1))));
-    j1 = std::min(height_ - 1, static_cast<int>(std::ceil(py(y0))));
+    // Clamp in float first: positions far off the image (or NaN) must not overflow int.
+    const float a0 = std::floor(px(x0)), a1 = std::ceil(px(x1)), b0 = std::floor(py(y1)), b1 = std::ceil(py(y0));
+    const float w1 = static_cast<float>(width_ - 1), h1 = static_cast<float>(height_ - 1);
+    if (!(a0 <= w1 && a1 >= 0 && b0 <= h1 && b1 >= 0)) return false;
+    i0 = static_cast<int>(std::max(0.0f, a0));
+    i1 = static_cast<int>(std::min(w1, a1));
+    j0 = static_cast<int>(std::max(0.0f, b0));
+    j1 = static_cast<int>(std::min(h1, b1));
     return i0 <= i1 && j0 <= j1;
   }
 
