@@ -32,6 +32,7 @@
 
 #include <box2d/box2d.h>
 
+#include <algorithm>
 #include <array>
 #include <cassert>
 #include <cmath>
