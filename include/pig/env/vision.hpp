@@ -14,6 +14,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <utility>
 
 #include "pig/core/error.hpp"
 #include "pig/env/any_env.hpp"
