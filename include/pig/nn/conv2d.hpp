@@ -121,21 +121,26 @@ struct K4S2Patches {
     for (int i = 0; i < Ho; ++i)
       for (int j = 0; j < Wo; ++j) {
         S* dst = col + static_cast<std::ptrdiff_t>(i * Wo + j) * K;
-        // Columns 2j-1 .. 2j+2 clipped to the image: kw in [kw0, kw1).
-        const int kw0 = j == 0 ? 1 : 0, kw1 = j == Wo - 1 ? 3 : 4;
         for (int kh = 0; kh < 4; ++kh, dst += 4 * C) {
           const int h = 2 * i - 1 + kh;
           if (h < 0 || h >= H) {
-            std::fill(dst, dst + 4 * C, S(0));
+            vec<4 * C>(dst).setZero();
             continue;
           }
-          const S* src = x + static_cast<std::ptrdiff_t>(h * W + 2 * j - 1 + kw0) * C;
-          if (kw0 == 0 && kw1 == 4) {
-            std::copy(src, src + 4 * C, dst);
+          // Image columns 2j-1 .. 2j+2, clipped at the left and right borders.
+          const S* row = x + static_cast<std::ptrdiff_t>(h * W) * C;
+          if (j > 0 && j < Wo - 1) {
+            vec<4 * C>(dst) = cvec<4 * C>(row + (2 * j - 1) * C);
+          } else if constexpr (Wo == 1) {
+            vec<C>(dst).setZero();
+            vec<2 * C>(dst + C) = cvec<2 * C>(row);
+            vec<C>(dst + 3 * C).setZero();
+          } else if (j == 0) {
+            vec<C>(dst).setZero();
+            vec<3 * C>(dst + C) = cvec<3 * C>(row);
           } else {
-            std::fill(dst, dst + kw0 * C, S(0));
-            std::copy(src, src + (kw1 - kw0) * C, dst + kw0 * C);
-            std::fill(dst + kw1 * C, dst + 4 * C, S(0));
+            vec<3 * C>(dst) = cvec<3 * C>(row + (2 * j - 1) * C);
+            vec<C>(dst + 3 * C).setZero();
           }
         }
       }
@@ -147,16 +152,32 @@ struct K4S2Patches {
     for (int i = 0; i < Ho; ++i)
       for (int j = 0; j < Wo; ++j) {
         const S* src = col + static_cast<std::ptrdiff_t>(i * Wo + j) * K;
-        const int kw0 = j == 0 ? 1 : 0, kw1 = j == Wo - 1 ? 3 : 4;
         for (int kh = 0; kh < 4; ++kh, src += 4 * C) {
           const int h = 2 * i - 1 + kh;
           if (h < 0 || h >= H) continue;
-          S* dst = x + static_cast<std::ptrdiff_t>(h * W + 2 * j - 1 + kw0) * C;
-          const S* s = src + kw0 * C;
-          const int n = (kw1 - kw0) * C;
-          for (int t = 0; t < n; ++t) dst[t] += s[t];
+          S* row = x + static_cast<std::ptrdiff_t>(h * W) * C;
+          if (j > 0 && j < Wo - 1) {
+            vec<4 * C>(row + (2 * j - 1) * C) += cvec<4 * C>(src);
+          } else if constexpr (Wo == 1) {
+            vec<2 * C>(row) += cvec<2 * C>(src + C);
+          } else if (j == 0) {
+            vec<3 * C>(row) += cvec<3 * C>(src + C);
+          } else {
+            vec<3 * C>(row + (2 * j - 1) * C) += cvec<3 * C>(src);
+          }
         }
       }
+  }
+
+ private:
+  // Fixed-length runs: Eigen unrolls and vectorises them (no memcpy calls).
+  template <int N>
+  static Eigen::Map<Eigen::Matrix<S, N, 1>> vec(S* p) {
+    return Eigen::Map<Eigen::Matrix<S, N, 1>>(p);
+  }
+  template <int N>
+  static Eigen::Map<const Eigen::Matrix<S, N, 1>> cvec(const S* p) {
+    return Eigen::Map<const Eigen::Matrix<S, N, 1>>(p);
   }
 };
 

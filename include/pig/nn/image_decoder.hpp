@@ -23,6 +23,7 @@
 
 #include <Eigen/Core>
 #include <tuple>
+#include <type_traits>
 #include <utility>
 
 #include "pig/core/gemm.hpp"
