@@ -2,7 +2,7 @@
 #pragma once
 /// \file
 /// Umbrella header: everything in pig::pig (Eigen only). The environment suite,
-/// which needs Box2D, is pig/env/env.hpp (target pig::env).
+/// which needs Box2D and libpng, is pig/env/env.hpp (target pig::env).
 
 #include "pig/core/config.hpp"
 #include "pig/core/error.hpp"
@@ -11,3 +11,43 @@
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor.hpp"
 #include "pig/core/tensor_set.hpp"
+
+#include "pig/nn/activations.hpp"
+#include "pig/nn/conv2d.hpp"
+#include "pig/nn/conv_transpose2d.hpp"
+#include "pig/nn/dense.hpp"
+#include "pig/nn/gru.hpp"
+#include "pig/nn/image_decoder.hpp"
+#include "pig/nn/image_encoder.hpp"
+#include "pig/nn/layer.hpp"
+#include "pig/nn/layer_norm.hpp"
+#include "pig/nn/mlp.hpp"
+#include "pig/nn/sequential.hpp"
+
+#include "pig/dist/bernoulli.hpp"
+#include "pig/dist/mse.hpp"
+#include "pig/dist/normal_head.hpp"
+#include "pig/dist/onehot_categorical.hpp"
+#include "pig/dist/two_hot.hpp"
+
+#include "pig/optim/adam.hpp"
+#include "pig/optim/clip.hpp"
+#include "pig/optim/ema.hpp"
+
+#include "pig/io/checkpoint.hpp"
+
+#include "pig/model/config.hpp"
+#include "pig/model/heads.hpp"
+#include "pig/model/image_codec.hpp"
+#include "pig/model/rssm.hpp"
+#include "pig/model/vector_codec.hpp"
+#include "pig/model/world_model.hpp"
+
+#include "pig/agent/actor_critic.hpp"
+#include "pig/agent/lagrangian.hpp"
+#include "pig/agent/lambda_return.hpp"
+#include "pig/agent/return_norm.hpp"
+
+#include "pig/train/metrics.hpp"
+#include "pig/train/ratio.hpp"
+#include "pig/train/replay.hpp"

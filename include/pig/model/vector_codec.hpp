@@ -96,9 +96,9 @@ struct VectorCodec {
     Enc::forward(p.enc, w.x.map(), e, w.c);
   }
   /// Accumulates encoder parameter gradients from de; the observation is a constant.
-  template <class Y, class DE, class G, int W>
-  static void encode_backward(const Params& p, EncWork<W>& w, const Eigen::MatrixBase<Y>& e,
-                              const Eigen::MatrixBase<DE>& de, G& g) {
+  template <class X, class Y, class DE, class G, int W>
+  static void encode_backward(const Params& p, const Eigen::MatrixBase<X>&, EncWork<W>& w,
+                              const Eigen::MatrixBase<Y>& e, const Eigen::MatrixBase<DE>& de, G& g) {
     Enc::backward(p.enc, w.c, w.w, w.x.map(), e, de, nn::skip, detail::sub(g, [](auto& x) -> auto& { return x.enc; }));
   }
 

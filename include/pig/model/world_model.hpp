@@ -382,7 +382,7 @@ struct WorldModel {
         }
     }
     R::initial_backward(w.init, w.dh0.map(), g.rssm);
-    Codec::encode_backward(p.codec, w.enc, w.embed.map(), w.dembed.map(), g.codec);
+    Codec::encode_backward(p.codec, w.obs.map(), w.enc, w.embed.map(), w.dembed.map(), g.codec);
   }
 };
 
