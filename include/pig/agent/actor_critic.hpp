@@ -244,6 +244,9 @@ struct ActorCritic {
   void select_starts(const typename WM::Work& wm, Rng& rng) {
     Work& w = work->set;
     if constexpr (N < BT) {
+      // Partial Fisher-Yates from the identity each time: the choice depends
+      // only on rng, so a resumed run picks the same starts.
+      for (int j = 0; j < BT; ++j) w.perm[static_cast<std::size_t>(j)] = j;
       for (int i = 0; i < N; ++i) {
         const int j = i + static_cast<int>(rng.below(static_cast<std::uint64_t>(BT - i)));
         std::swap(w.perm[static_cast<std::size_t>(i)], w.perm[static_cast<std::size_t>(j)]);

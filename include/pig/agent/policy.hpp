@@ -1,0 +1,124 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// Policy: acting with a trained world model and actor, W environments at a
+/// time (W = 1 for a controller). Per call, for each environment column:
+///
+///     if is_first: (h, z) = initial state, a_prev = 0
+///     e  = Enc(o)
+///     h' = img_step(h, z, a_prev);  z' ~ posterior(h', e)   (the naive posterior)
+///     a  ~ π(·|[h'; z'])   (sampled, as SafeDreamer does in training and eval;
+///                           mode() for a deterministic controller)
+///     a_env = clip(a, −1, 1);  a_prev ← a_env
+///
+/// Only the encoder, the RSSM and the actor run; nothing else of the training
+/// graph is touched. All state and scratch are members built at construction:
+/// act() allocates nothing.
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cstdint>
+#include <memory>
+
+#include "pig/core/error.hpp"
+#include "pig/core/rng.hpp"
+#include "pig/core/tensor_set.hpp"
+#include "pig/dist/normal_head.hpp"
+
+namespace pig::agent {
+
+template <class WM, class Actor, int W = 1>
+class Policy {
+ public:
+  using S = typename WM::S;
+  static constexpr int D = WM::D, SK = WM::SK, F = WM::F, A = WM::A, E = WM::E, Obs = WM::Obs;
+  using R = typename WM::R;
+  using Codec = typename WM::Codec;
+  using Normal = NormalHead<S, A, W>;
+
+  struct Work {
+    using Scalar = S;
+    Tensor<S, Obs, W> obs;  // (Obs, W) preprocessed observation
+    typename Codec::template EncWork<W> enc;
+    Tensor<S, E, W> embed;
+    typename R::InitCache init;
+    Tensor<S, D, W> h;        // recurrent state carried between calls
+    Tensor<S, SK, W> z;
+    Tensor<S, A, W> a_prev;   // last executed (clipped) action
+    typename R::template ImgCache<W> img;
+    typename R::template ObsCache<W> post;
+    Tensor<S, F, W> feat;
+    typename Actor::template Cache<W> actor_c;
+    Tensor<S, 2 * A, W> actor_out;
+    typename Normal::Cache normal;
+    Tensor<S, A, W> action;
+    template <class Fn>
+    void each(Fn&& f) {
+      f("obs", obs);
+      f("enc", enc);
+      f("embed", embed);
+      f("init", init);
+      f("h", h);
+      f("z", z);
+      f("a_prev", a_prev);
+      f("img", img);
+      f("post", post);
+      f("feat", feat);
+      f("actor_c", actor_c);
+      f("actor_out", actor_out);
+      f("normal", normal);
+      f("action", action);
+    }
+  };
+
+  Policy() : work_(std::make_unique<Bound<Work>>()) { warm_up_gemm<S>(); }
+
+  /// Preprocessed observations of the W environments, (Obs x W), to fill before act().
+  auto obs() { return work_->set.obs.map(); }
+
+  /// One control step. is_first[w] starts environment w from the initial
+  /// state. Writes clipped actions (A x W, column-major) into `actions`.
+  /// `sample`: draw from the Normal (training, SafeDreamer eval) or take its mode.
+  void act(const typename WM::Params& wm, const typename Actor::Params& actor, const bool* is_first, Rng& rng,
+           bool sample, float* actions) {
+    Work& w = work_->set;
+    PIG_CHECK(w.obs.map().allFinite(), "Policy::act: the observation holds NaN or Inf");
+    bool any_first = false;
+    for (int c = 0; c < W; ++c) any_first = any_first || is_first[c];
+    if (any_first) {
+      R::initial(wm.rssm, w.init);
+      for (int c = 0; c < W; ++c)
+        if (is_first[c]) {
+          w.h.map().col(c) = w.init.h0.map().col(0);
+          w.z.map().col(c) = w.init.z0.map().col(0);
+          w.a_prev.map().col(c).setZero();
+        }
+    }
+    Codec::encode(wm.codec, w.obs.map(), w.embed.map(), w.enc);
+    R::img_step(wm.rssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
+    R::posterior(wm.rssm, w.img.h.map(), w.embed.map(), w.post);
+    if (sample)
+      R::Dist::sample(w.post.post.map(), rng, w.z.map());
+    else
+      R::Dist::mode(w.post.post.map(), w.z.map());
+    w.h.map() = w.img.h.map();
+    w.feat.map().template topRows<D>() = w.h.map();
+    w.feat.map().template bottomRows<SK>() = w.z.map();
+    Actor::forward(actor, w.feat.map(), w.actor_out.map(), w.actor_c);
+    if (sample)
+      Normal::forward(w.actor_out.map(), rng, w.normal, w.action.map());
+    else
+      Normal::mode(w.actor_out.map(), w.action.map());
+    w.a_prev.map() = w.action.map().cwiseMax(S(-1)).cwiseMin(S(1));
+    for (int i = 0; i < A * W; ++i) actions[i] = static_cast<float>(w.a_prev.data[i]);
+  }
+
+  /// The recurrent state (for inspection and checkpoints of a running controller).
+  const Work& work() const { return work_->set; }
+  Work& work() { return work_->set; }
+
+ private:
+  std::unique_ptr<Bound<Work>> work_;
+};
+
+}  // namespace pig::agent

@@ -1,0 +1,119 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// SafeDreamer: the baseline agent of the paper (DreamerV3 + augmented
+/// Lagrangian, algo.md §1-5), as one object: world model and its optimizer,
+/// the safe actor-critic, the acting policy, and one seeded RNG.
+///
+/// One training update (SafeDreamer `Agent.train` order, algo.md §3):
+///   world-model step on a replay batch → actor step in imagination from its
+///   posteriors (Lagrange multipliers advance) → reward-critic and
+///   cost-critic steps with slow-copy updates.
+///
+/// The observation kind is a template choice: ImageCodec for pixels,
+/// VectorCodec<Cfg, N> (via a one-argument alias) for lidar / IMU vectors.
+
+#include <memory>
+#include <string>
+
+#include "pig/agent/actor_critic.hpp"
+#include "pig/agent/policy.hpp"
+#include "pig/core/rng.hpp"
+#include "pig/core/tensor_set.hpp"
+#include "pig/io/checkpoint.hpp"
+#include "pig/model/world_model.hpp"
+#include "pig/optim/adam.hpp"
+
+namespace pig::agent {
+
+struct SafeDreamerConfig {
+  AdamConfig wm_opt{1e-4, 0.9, 0.999, 1e-8, 1000.0};  ///< algo.md §5
+  ActorCriticConfig ac{};
+};
+
+/// Everything one update measured.
+struct TrainMetrics {
+  model::WorldModelMetrics wm;
+  ActorCriticMetrics ac;
+  double wm_grad_norm = 0;
+};
+
+template <class Cfg, template <class, int> class CodecT>
+class SafeDreamer {
+ public:
+  using S = typename Cfg::Scalar;
+  using WM = model::WorldModel<Cfg, CodecT>;
+  using AC = ActorCritic<Cfg, WM>;
+  using Pol = Policy<WM, typename AC::Actor, 1>;
+  using LossConfig = typename WM::LossConfig;
+
+  SafeDreamer(const SafeDreamerConfig& cfg, std::uint64_t seed, LossConfig loss = {})
+      : cfg_(cfg), loss_(loss), rng_(seed), wm_opt_("world_model", cfg.wm_opt), work_(WM::make_work()) {
+    WM::init(wm_.set, rng_);
+    ac_ = std::make_unique<AC>(cfg.ac, rng_);
+  }
+
+  /// One update from a replay batch of B sequences of T steps.
+  template <class RB>
+  TrainMetrics train(const RB& batch) {
+    TrainMetrics m;
+    WM::load(batch, work_->set);
+    m.wm = WM::loss(wm_.set, loss_, rng_, work_->set);
+    wm_g_.buffer.set_zero();
+    WM::backward(wm_.set, loss_, work_->set, wm_g_.set);
+    m.wm_grad_norm = wm_opt_.step(wm_.buffer, wm_g_.buffer).grad_norm;
+    // The actor-critic starts from the posteriors of the pre-update forward
+    // (SafeDreamer passes the world model's `post` to the behaviour update).
+    m.ac = ac_->update(wm_.set, work_->set, rng_);
+    return m;
+  }
+
+  /// One control step for one environment (see Policy::act); `obs` is the
+  /// preprocessed observation of Pol::Obs floats.
+  void act(const S* obs, bool is_first, bool sample, float* action) {
+    for (int i = 0; i < Pol::Obs; ++i) policy_.obs()(i, 0) = obs[i];
+    const bool first[1] = {is_first};
+    policy_.act(wm_.set, ac_->actor.set, first, rng_, sample, action);
+  }
+  Pol& policy() { return policy_; }
+
+  /// Registers every trained parameter, optimizer moment, slow copy, the
+  /// normaliser, the Lagrangian and the RNG, so that a resumed run continues
+  /// bit-for-bit.
+  void add_to(Checkpoint& ck) {
+    ck.add("wm", wm_).add("wm_opt", wm_opt_);
+    ck.add("actor", ac_->actor).add("actor_opt", ac_->actor_opt);
+    ck.add("critic", ac_->critic).add("critic_opt", ac_->critic_opt).add("critic_slow", ac_->critic_slow);
+    ck.add("cost_critic", ac_->cost_critic)
+        .add("cost_critic_opt", ac_->cost_critic_opt)
+        .add("cost_critic_slow", ac_->cost_critic_slow);
+    ck.add_value("retnorm", retnorm_state_);
+    ck.add_value("lagrangian.lambda", ac_->lagrangian.lambda).add_value("lagrangian.mu", ac_->lagrangian.mu);
+    ck.add("rng", rng_);
+  }
+  /// Call before saving / after loading: the normaliser's state is not a plain field.
+  void sync_to_checkpoint() { retnorm_state_ = {ac_->retnorm.lo(), ac_->retnorm.hi()}; }
+  void sync_from_checkpoint() { ac_->retnorm.set_state(retnorm_state_.lo, retnorm_state_.hi); }
+
+  Bound<typename WM::Params>& world_model() { return wm_; }
+  AC& actor_critic() { return *ac_; }
+  Rng& rng() { return rng_; }
+  const SafeDreamerConfig& config() const { return cfg_; }
+
+ private:
+  struct RetnormState {
+    S lo = 0, hi = 0;
+  };
+  SafeDreamerConfig cfg_;
+  LossConfig loss_;
+  Rng rng_;
+  Bound<typename WM::Params> wm_;
+  Bound<typename WM::Grads> wm_g_;
+  AdamGroup<typename WM::Params> wm_opt_;
+  std::unique_ptr<Bound<typename WM::Work>> work_;
+  std::unique_ptr<AC> ac_;
+  Pol policy_;
+  RetnormState retnorm_state_;
+};
+
+}  // namespace pig::agent
