@@ -50,7 +50,11 @@ target_compile_options(pig_warnings INTERFACE -Wall -Wextra)
 add_library(pig_fast INTERFACE)
 target_link_libraries(pig_fast INTERFACE pig_warnings)
 if(PIG_NATIVE)
-  target_compile_options(pig_fast INTERFACE -O3 -march=native)
+  # GCC 12 reports false 'maybe-uninitialized' / 'aggressive-loop-optimizations'
+  # warnings from inside its own AVX-512 intrinsics headers when Eigen kernels
+  # are inlined at -march=native; they are not in our code, so silence exactly those.
+  target_compile_options(pig_fast INTERFACE -O3 -march=native
+    $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized -Wno-aggressive-loop-optimizations>)
 endif()
 
 if(PIG_BUILD_TESTS OR PIG_BUILD_BENCH)
