@@ -71,3 +71,8 @@ if(NOT PIG_SANITIZE)
   set_tests_properties("package: consumer" PROPERTIES FIXTURES_REQUIRED pig_installed
                        PASS_REGULAR_EXPRESSION "pig consumer ok")
 endif()
+
+# The trainer tests drive real tasks of the env suite.
+if(PIG_HAVE_ENV AND TARGET test_train)
+  target_link_libraries(test_train PRIVATE pig::env)
+endif()

@@ -1,0 +1,275 @@
+// SPDX-License-Identifier: MIT
+// Trainer on Tiny with lidar observations on SafetyPointGoal1: a short run stays
+// finite and writes parseable metrics; an interrupted and resumed run writes the
+// same metrics as an uninterrupted one; a directory holding another run is
+// refused untouched; the privileged vector reaches the replay but not the actor.
+
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "pig/train/trainer.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+using Agent = pig::agent::SafeDreamer<pig::model::Tiny, pig::train::Goal1Lidar>;
+using Lidar = pig::train::VectorObs<pig::train::kGoal1Sensors>;
+using TinyTrainer = pig::train::Trainer<Agent, Lidar, pig::train::kGoal1Privileged>;
+
+std::string fresh_dir(const char* name) {
+  const fs::path p = fs::path(PIG_TEST_DATA_DIR) / name;
+  fs::remove_all(p);
+  return p.string();
+}
+
+pig::train::TrainConfig tiny_config(const std::string& out) {
+  pig::train::TrainConfig c;
+  c.preset = "tiny";
+  c.obs = "lidar";
+  c.task = "SafetyPointGoal1";
+  c.steps = 1400;  // 350 policy steps: one whole episode (1000 env steps) and part of the next
+  c.seed = 3;
+  c.train_ratio = 10;  // B·T = 10 on Tiny: one update per policy step
+  c.eval_every = 700;
+  c.eval_episodes = 1;
+  c.log_every = 200;
+  c.checkpoint_every = 0;
+  c.out = out;
+  return c;
+}
+
+/// One JSON-lines record: key -> raw value text. Fails the test on anything
+/// that is not a flat object of numbers, strings and nulls.
+std::map<std::string, std::string> parse_line(const std::string& line) {
+  std::map<std::string, std::string> kv;
+  REQUIRE(line.size() >= 2);
+  REQUIRE(line.front() == '{');
+  REQUIRE(line.back() == '}');
+  std::size_t i = 1;
+  while (i < line.size() - 1) {
+    while (line[i] == ' ' || line[i] == ',') ++i;
+    REQUIRE(line[i] == '"');
+    const std::size_t ke = line.find('"', i + 1);
+    REQUIRE(ke != std::string::npos);
+    const std::string key = line.substr(i + 1, ke - i - 1);
+    i = ke + 1;
+    REQUIRE(line[i] == ':');
+    ++i;
+    while (line[i] == ' ') ++i;
+    std::size_t ve;
+    if (line[i] == '"') {
+      ve = line.find('"', i + 1) + 1;
+    } else {
+      ve = line.find_first_of(",}", i);
+    }
+    REQUIRE(ve != std::string::npos);
+    kv[key] = line.substr(i, ve - i);
+    i = ve;
+  }
+  return kv;
+}
+
+std::vector<std::string> read_lines(const std::string& path) {
+  std::ifstream f(path);
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(f, l);) lines.push_back(l);
+  return lines;
+}
+
+/// A line without its wall-clock rates (the only fields a resumed run may change).
+std::string without_rates(const std::string& line) {
+  const auto kv = parse_line(line);
+  std::string s;
+  for (const auto& [k, v] : kv)
+    if (k.size() < 6 || k.compare(k.size() - 6, 6, "_per_s") != 0) s += k + "=" + v + ";";
+  return s;
+}
+
+double number(const std::map<std::string, std::string>& kv, const std::string& key) {
+  const auto it = kv.find(key);
+  REQUIRE_MESSAGE(it != kv.end(), "missing key ", key);
+  REQUIRE_MESSAGE(it->second != "null", key, " is null (non-finite)");
+  return std::stod(it->second);
+}
+
+/// VectorObs that writes noise over the privileged vector: what the actor does
+/// must not depend on it.
+struct NoisyPrivileged : Lidar {
+  static void observe(Env& e, std::uint8_t* image, float* vec, float* priv) {
+    Lidar::observe(e, image, vec, priv);
+    if (priv == nullptr) return;
+    static pig::Rng noise(12345);
+    for (int i = 0; i < pig::train::kGoal1Privileged; ++i) priv[i] = static_cast<float>(noise.uniform(-5, 5));
+  }
+};
+
+}  // namespace
+
+TEST_CASE("trainer: a short Tiny lidar run stays finite and writes parseable metrics") {
+  const std::string dir = fresh_dir("trainer_short");
+  const auto cfg = tiny_config(dir);
+  pig::train::prepare_run_dir(cfg, Agent::WM::T, false);
+  TinyTrainer tr(cfg);
+  CHECK(tr.run() == pig::train::RunEnd::Finished);
+  CHECK(tr.env_steps() == 1400);
+  CHECK(tr.non_finite() == 0);
+  // 350 policy steps and one episode-closing record make 351 records; the
+  // first update comes with the 10th (prefill of B·T = 10), then one per record.
+  CHECK(tr.updates() == 342);
+  const auto lines = read_lines(dir + "/metrics.jsonl");
+  REQUIRE(!lines.empty());
+  int train = 0, episode = 0, eval = 0;
+  for (const auto& l : lines) {
+    const auto kv = parse_line(l);
+    const std::string kind = kv.at("kind");
+    if (kind == "\"train\"") {
+      ++train;
+      if (kv.count("wm_loss")) {
+        for (const char* k : {"wm_loss", "kl", "decoder", "actor_loss", "critic_loss", "cost_critic_loss", "lambda", "mu",
+                              "return_scale", "entropy", "penalty", "j_c", "wm_grad_norm", "env_steps_per_s",
+                              "updates_per_s"})
+          CHECK(std::isfinite(number(kv, k)));
+      }
+    } else if (kind == "\"episode\"") {
+      ++episode;
+      CHECK(number(kv, "length") == 250);  // 1000 env steps at action repeat 4
+      CHECK(number(kv, "step") == 1000);
+      CHECK(number(kv, "cost") >= 0);
+    } else if (kind == "\"eval\"") {
+      ++eval;
+      CHECK(std::isfinite(number(kv, "return_mean")));
+      CHECK(number(kv, "cost_mean") >= 0);
+      CHECK(number(kv, "return_std") >= 0);
+    } else {
+      FAIL("unexpected kind ", kind);
+    }
+  }
+  CHECK(train == 7);    // every 200 env steps
+  CHECK(episode == 1);
+  CHECK(eval == 2);     // at 700 and 1400
+  CHECK(fs::exists(dir + "/checkpoint.bin"));
+  CHECK(fs::exists(dir + "/replay.bin"));
+}
+
+TEST_CASE("trainer: interrupt and resume write the same metrics as an uninterrupted run") {
+  const std::string da = fresh_dir("trainer_whole"), db = fresh_dir("trainer_resumed");
+  {
+    const auto cfg = tiny_config(da);
+    pig::train::prepare_run_dir(cfg, Agent::WM::T, false);
+    TinyTrainer tr(cfg);
+    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
+  }
+  const auto cb = tiny_config(db);
+  {
+    pig::train::prepare_run_dir(cb, Agent::WM::T, false);
+    TinyTrainer tr(cb);
+    std::atomic<bool> stop{false};
+    // Mid-episode and mid-log-period: the resume must replay the episode's actions.
+    tr.on_progress = [&](const pig::train::Progress& p) {
+      if (p.env_steps >= 1108) stop = true;
+    };
+    REQUIRE(tr.run(&stop) == pig::train::RunEnd::Stopped);
+    CHECK(tr.env_steps() == 1108);
+    // Lines written after the checkpoint (as a crash would leave) are dropped on resume.
+    std::ofstream(db + "/metrics.jsonl", std::ios::app) << "{\"step\": 9999, \"kind\": \"train\"}\n";
+  }
+  {
+    pig::train::prepare_run_dir(cb, Agent::WM::T, true);
+    TinyTrainer tr(cb);
+    tr.resume();
+    CHECK(tr.env_steps() == 1108);
+    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
+  }
+  const auto la = read_lines(da + "/metrics.jsonl"), lb = read_lines(db + "/metrics.jsonl");
+  REQUIRE(la.size() == lb.size());
+  int after = 0;
+  for (std::size_t i = 0; i < la.size(); ++i) {
+    CHECK(without_rates(la[i]) == without_rates(lb[i]));
+    if (number(parse_line(la[i]), "step") > 1108) ++after;
+  }
+  CHECK(after >= 3);  // train lines at 1200 and 1400 and the eval at 1400 come from the resumed run
+}
+
+TEST_CASE("trainer: a directory holding another run is refused and left untouched") {
+  const std::string dir = fresh_dir("trainer_refuse");
+  auto a = tiny_config(dir);
+  pig::train::prepare_run_dir(a, Agent::WM::T, false);
+  const std::string before = pig::train::read_text_file(dir + "/config.json");
+  std::ofstream(dir + "/metrics.jsonl") << "sentinel\n";
+
+  auto b = a;
+  b.seed = 4;
+  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(b, Agent::WM::T, false), doctest::Contains("different run"),
+                       pig::Error);
+  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(b, Agent::WM::T, true), doctest::Contains("different run"),
+                       pig::Error);
+  // The same run again without --resume, and --resume without a checkpoint.
+  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(a, Agent::WM::T, false), doctest::Contains("--resume"),
+                       pig::Error);
+  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(a, Agent::WM::T, true), doctest::Contains("no checkpoint"),
+                       pig::Error);
+  CHECK(pig::train::read_text_file(dir + "/config.json") == before);
+  CHECK(pig::train::read_text_file(dir + "/metrics.jsonl") == "sentinel\n");
+
+  const std::string other = fresh_dir("trainer_refuse_foreign");
+  fs::create_directories(other);
+  std::ofstream(other + "/notes.txt") << "mine\n";
+  auto c = a;
+  c.out = other;
+  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(c, Agent::WM::T, false), doctest::Contains("not a pig run"),
+                       pig::Error);
+  CHECK(!fs::exists(other + "/config.json"));
+  CHECK(pig::train::read_text_file(other + "/notes.txt") == "mine\n");
+
+  // A checkpoint of another model is refused by the checkpoint itself.
+  const std::string dd = fresh_dir("trainer_refuse_ckpt");
+  auto d = tiny_config(dd);
+  d.steps = 100;
+  d.eval_every = 0;
+  pig::train::prepare_run_dir(d, Agent::WM::T, false);
+  { std::ofstream(dd + "/checkpoint.bin", std::ios::binary) << "not a checkpoint"; }
+  { std::ofstream(dd + "/replay.bin", std::ios::binary) << "not a replay"; }
+  TinyTrainer tr(d);
+  CHECK_THROWS_AS(tr.resume(), pig::Error);
+}
+
+TEST_CASE("trainer: privileged values are stored in the replay but never change the actions") {
+  auto cfg = tiny_config("");
+  cfg.steps = 600;
+  cfg.eval_every = 0;
+  TinyTrainer plain(cfg);
+  pig::train::Trainer<Agent, NoisyPrivileged, pig::train::kGoal1Privileged> noisy(cfg);
+  plain.run();
+  noisy.run();
+  REQUIRE(plain.replay().size() == noisy.replay().size());
+  using Batch = TinyTrainer::Batch;
+  Batch ba, bb;
+  pig::Rng ra(5), rb(5);
+  plain.replay().sample<Agent::WM::B, Agent::WM::T>(ra, ba);
+  noisy.replay().sample<Agent::WM::B, Agent::WM::T>(rb, bb);
+  CHECK(ba.action == bb.action);  // same actions (after prefill: sampled by the trained actor)
+  CHECK(ba.vec == bb.vec);
+  CHECK(ba.priv != bb.priv);      // while the stored privileged vectors differ
+  // The stored privileged vector is the task's: its past_1_action entries
+  // (ActionRepeat reports agent actions) equal the previous record's action.
+  const int B = Agent::WM::B, A = Agent::WM::A, P = pig::train::kGoal1Privileged;
+  int checked = 0;
+  for (int t = 1; t < Agent::WM::T; ++t)
+    for (int b = 0; b < B; ++b) {
+      const std::size_t j = std::size_t(t * B + b), jp = std::size_t((t - 1) * B + b);
+      if (ba.is_first[j] || ba.is_last[jp]) continue;
+      for (int k = 0; k < A; ++k)
+        CHECK(ba.priv[j * P + std::size_t(pig::env::kPastActionOffset + k)] == ba.action[jp * A + std::size_t(k)]);
+      ++checked;
+    }
+  CHECK(checked > 0);
+}
