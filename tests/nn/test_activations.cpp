@@ -10,7 +10,7 @@
 #include "pig/nn/activations.hpp"
 
 TEST_CASE("activations: values by hand") {
-  Eigen::Vector3d x(-2, 0, 1.5), y;
+  Eigen::Vector3d x(-2, 0, 1.5), y = Eigen::Vector3d::Zero();
   pig::nn::Silu<double, 3>::forward(x, y);
   CHECK(y(0) == doctest::Approx(-2 / (1 + std::exp(2.0))).epsilon(1e-14));
   CHECK(y(1) == 0.0);
@@ -24,7 +24,7 @@ TEST_CASE("activations: values by hand") {
 }
 
 TEST_CASE("activations: float forward matches std:: reference and stays finite at extremes") {
-  Eigen::Matrix<float, 9, 1> x, y;
+  Eigen::Matrix<float, 9, 1> x, y = Eigen::Matrix<float, 9, 1>::Zero();
   x << -100.f, -20.f, -3.f, -0.5f, 0.f, 0.25f, 2.f, 30.f, 100.f;
   pig::nn::Silu<float, 9>::forward(x, y);
   for (int i = 0; i < 9; ++i) {

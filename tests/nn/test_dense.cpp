@@ -54,7 +54,7 @@ void check_sizes(double tol) {
 
 }  // namespace
 
-TEST_CASE("dense: forward matches naive loops (float, double; batch 1, odd, 16, 64)") {
+TEST_CASE("dense: forward matches naive loops (float and double at batch 1, odd, 16, 64)") {
   check_sizes<double>(1e-12);
   check_sizes<float>(2e-5);
 }

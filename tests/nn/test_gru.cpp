@@ -136,7 +136,7 @@ struct Unroll {
 
 }  // namespace
 
-TEST_CASE("gru: one step matches naive loops of algo.md §1 (float, double; batch 1, odd, 16)") {
+TEST_CASE("gru: one step matches naive loops of algo.md §1 (float and double at batch 1, odd, 16)") {
   check_gru_against_loops<double, 8, 6, 1>(1e-12);
   check_gru_against_loops<double, 8, 6, 7>(1e-12);
   check_gru_against_loops<double, 32, 20, 16>(1e-12);  // blocked GEMM path
@@ -239,7 +239,7 @@ TEST_CASE("gru: skip tags compute exactly the requested parts") {
   CHECK(dx.cwiseAbs().maxCoeff() > 0.0);
 }
 
-TEST_CASE("gru: float BPTT agrees with double; same seed is bit-identical") {
+TEST_CASE("gru: float BPTT agrees with double, same seed is bit-identical") {
   constexpr int D = 32, I = 24, B = 8, T = 8;
   using Ud = Unroll<double, D, I, B, T>;
   using Uf = Unroll<float, D, I, B, T>;

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// LayerNorm: forward against naive loops (float, double; batch 1, odd, 16, 64),
+// LayerNorm: forward against naive loops (float and double at batch 1, odd, 16, 64),
 // values by hand, finite-difference gradients, channel-norm use on
 // (C x positions), and the skip tags.
 
@@ -57,7 +57,7 @@ void check_sizes(double tol) {
 
 }  // namespace
 
-TEST_CASE("layer norm: forward matches naive loops (float, double; batch 1, odd, 16, 64)") {
+TEST_CASE("layer norm: forward matches naive loops (float and double at batch 1, odd, 16, 64)") {
   check_sizes<double>(1e-12);
   check_sizes<float>(1e-5);
 }
@@ -69,7 +69,7 @@ TEST_CASE("layer norm: values by hand, eps 1e-3 inside the square root") {
   pig::Bound<L::Cache<1>> c;
   pig::Rng rng(0);
   L::init(p.set, rng);
-  Eigen::Vector2d x(1, 3), y;
+  Eigen::Vector2d x(1, 3), y = Eigen::Vector2d::Zero();
   L::forward(p.set, x, y, c.set);
   CHECK(y(0) == doctest::Approx(-1 / std::sqrt(1.001)).epsilon(1e-14));
   CHECK(y(1) == doctest::Approx(1 / std::sqrt(1.001)).epsilon(1e-14));

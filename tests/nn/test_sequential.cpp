@@ -115,7 +115,7 @@ TEST_CASE("sequential: backward matches central differences") {
   }
 }
 
-TEST_CASE("mlp head: outscale 0 predicts exactly zero; outscale 1 does not") {
+TEST_CASE("mlp head: outscale 0 predicts exactly zero, outscale 1 does not") {
   using H = pig::nn::MlpHead<float, 6, 4, 8>;
   pig::Rng rng(44);
   pig::Bound<H::Params> p;

@@ -126,7 +126,8 @@ struct Gru {
   ///     d pre    = LN backward of [d reset; d cand; d update]
   ///     dh += W_h^T d pre,  dx += W_x^T d pre,  dW += d pre [h; x]^T
   ///
-  /// dh, dx and g accumulate; each may be pig::nn::skip.
+  /// dh, dx and g accumulate; each may be pig::nn::skip. dh must not alias
+  /// dhn (BPTT keeps two state-gradient buffers and swaps them).
   template <class H, class X, class DHN, class DH, class DX, class G, int B>
   static void backward(const Params& p, const Cache<B>& c, Workspace<B>& ws, const Eigen::MatrixBase<H>& h,
                        const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<DHN>& dhn, const DH& dh, const DX& dx,

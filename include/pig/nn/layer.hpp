@@ -62,9 +62,19 @@
 /// skip` saves the weight-gradient GEMM (a frozen network that only passes
 /// gradients through, gradients.md §2: "compute only activation gradients").
 ///
+/// `g` is the layer's Grads, or any type derived from its Params (a composite
+/// whose Grads derives from its Params, like the GRU, holds its LayerNorm's
+/// gradients as LayerNorm::Params).
+///
 /// Layers whose Cache and Workspace are both empty (Dense, activations) also
 /// offer the short forms `forward(p, x, y)` and `backward(p, x, dy, dx, g)`
-/// (activations: `forward(x, y)`, `backward(x, y, dy, dx)`).
+/// (activations: `forward(x, y)`, `backward(x, y, dy, dx)`); LayerNorm, whose
+/// backward does not need y or a workspace, offers `backward(p, c, x, dy, dx, g)`.
+///
+/// Cells with more than one input (the GRU: state h and input x) keep every
+/// rule above but spell out their inputs, e.g. `forward(p, h, x, h_next, c)`
+/// and `backward(p, c, ws, h, x, dh_next, dh, dx, g)`; they are not
+/// single-input layers, so they do not go into a Sequential.
 ///
 /// Allocation. forward and backward never allocate: all storage is in the
 /// caller's tensor sets, and products go through pig::gemm (whose per-thread
