@@ -1,0 +1,291 @@
+// SPDX-License-Identifier: MIT
+// Model-level benchmarks (issue 4) at the Small preset on one thread:
+//
+//   BM_WorldModelTrain/Small[Lidar]  one world-model update: zero grads, loss,
+//                                    backward, Adam step over a B16 x T64 batch
+//                                    loaded once before the loop.
+//   BM_ActorCriticTrain/Small        one ActorCritic::update (H = 15 imagination
+//                                    from 256 starts, actor, both critics) after
+//                                    one pixel world-model forward for the starts.
+//   BM_PolicyStep/Small[Lidar]       one batch-1 Policy::act (encoder, RSSM
+//                                    posterior, actor, sampled action).
+//
+// Targets (issue 4; libtorch on 2 cores: 4.0 s per WM update, 950 us per policy
+// step): <= 0.8 s per pixel world-model update, <= 120 us per policy step.
+//
+// FLOPS counts only the GEMM work, analytically from the preset: a matmul of
+// (M x K)(K x N) is 2·M·N·K; a convolution (transposed or not) is its im2col
+// GEMM, 2·out_pixels·cout·k²·cin. A layer's backward is one GEMM for the weight
+// gradient and one for the input gradient, each the size of the forward, so
+// 2x forward, minus whichever of the two is skipped (the encoder's first
+// layer has no input gradient; imagination needs activation gradients only
+// for the world-model heads and dynamics; the actor and critics skip their
+// input gradient). Elementwise work (LayerNorm, SiLU, softmax, KL, the two-hot
+// 255-bin heads' softmax, Adam) is not counted, so FLOPS is a lower bound on
+// the useful rate; compare with BM_GemmPeak.
+//
+// Every Work set is built once per process (static, heap): the pixel Work is
+// several hundred MB. allocs must read 0.
+
+#include <benchmark/benchmark.h>
+
+#include <memory>
+
+#include "bench_util.hpp"
+#include "pig/agent/actor_critic.hpp"
+#include "pig/agent/policy.hpp"
+#include "pig/core/rng.hpp"
+#include "pig/core/tensor_set.hpp"
+#include "pig/model/config.hpp"
+#include "pig/model/image_codec.hpp"
+#include "pig/model/vector_codec.hpp"
+#include "pig/model/world_model.hpp"
+#include "pig/optim/adam.hpp"
+#include "pig/train/replay.hpp"
+
+namespace {
+
+using Cfg = pig::model::Small;
+constexpr int kLidar = 60;
+template <class C, int F>
+using LidarCodec = pig::model::VectorCodec<C, kLidar, F>;
+using PixelWM = pig::model::WorldModel<Cfg, pig::model::ImageCodec>;
+using LidarWM = pig::model::WorldModel<Cfg, LidarCodec>;
+using PixelSpec = pig::train::ReplaySpec<Cfg::image * Cfg::image * Cfg::channels, 0, 0, Cfg::action>;
+using LidarSpec = pig::train::ReplaySpec<0, kLidar, 0, Cfg::action>;
+
+// ---- Analytic GEMM multiply-accumulate counts per column (image / step). ----
+
+constexpr double kF = Cfg::deter + Cfg::stoch * Cfg::classes;  // feature [h; z]
+constexpr double kSK = Cfg::stoch * Cfg::classes;
+
+/// An MLP head In -> units x head_layers -> Out (Dense layers only).
+struct MlpMacs {
+  double first = 0;  // the first layer (its input gradient is optional)
+  double total = 0;
+};
+constexpr MlpMacs mlp_macs(double in, double units, int layers, double out) {
+  MlpMacs m;
+  m.first = in * units;
+  m.total = m.first + (layers - 1) * units * units + (out > 0 ? units * out : 0.0);
+  return m;
+}
+
+constexpr int stages() {
+  int n = 0;
+  for (int s = Cfg::image; s > 4; s /= 2) ++n;
+  return n;
+}
+
+/// CNN encoder: stage i is a k4 s2 conv to (image >> (i+1))² x (depth << i).
+constexpr MlpMacs encoder_macs() {
+  MlpMacs m;
+  for (int i = 0; i < stages(); ++i) {
+    const double out = Cfg::image >> (i + 1);
+    const double cin = i == 0 ? Cfg::channels : (Cfg::cnn_depth << (i - 1));
+    const double cout = Cfg::cnn_depth << i;
+    const double macs = out * out * cout * 16.0 * cin;
+    if (i == 0) m.first = macs;
+    m.total += macs;
+  }
+  return m;
+}
+constexpr double embed_size() { return 16.0 * (Cfg::cnn_depth << (stages() - 1)); }
+
+/// CNN decoder: Linear(F -> 4²·top) then k4 s2 transposed convs up to image² x channels.
+constexpr double decoder_macs() {
+  const int n = stages();
+  double m = kF * embed_size();
+  for (int i = 0; i < n; ++i) {
+    const double out = 4 << (i + 1);
+    const double cin = Cfg::cnn_depth << (n - 1 - i);
+    const double cout = i + 1 == n ? Cfg::channels : (Cfg::cnn_depth << (n - 2 - i));
+    m += out * out * cout * 16.0 * cin / 4.0;  // each input pixel meets k²/stride² = 4 taps per output pixel
+  }
+  return m;
+}
+
+/// RSSM img_step (img_in, GRU over [h; x], img_out, img_stats).
+constexpr double img_step_macs() {
+  return (kSK + Cfg::action) * Cfg::hidden + 3.0 * Cfg::deter * (Cfg::deter + Cfg::hidden) +
+         double(Cfg::deter) * Cfg::hidden + double(Cfg::hidden) * kSK;
+}
+/// RSSM posterior (obs_out over [h; e], obs_stats).
+constexpr double posterior_macs(double embed) { return (Cfg::deter + embed) * Cfg::hidden + Cfg::hidden * kSK; }
+
+constexpr MlpMacs bins_head() { return mlp_macs(kF, Cfg::units, Cfg::head_layers, Cfg::bins); }
+constexpr MlpMacs cont_head() { return mlp_macs(kF, Cfg::units, Cfg::head_layers, 1); }
+constexpr MlpMacs actor_head() { return mlp_macs(kF, Cfg::units, Cfg::head_layers, 2 * Cfg::action); }
+
+/// World-model update per column: forward F, backward 2F (weight + input
+/// gradients everywhere except the encoder's first input gradient).
+constexpr double wm_flops(double enc_first, double enc_total, double embed, double dec_total) {
+  const double fwd = enc_total + img_step_macs() + posterior_macs(embed) + 2 * bins_head().total +
+                     cont_head().total + dec_total;
+  const double bwd = 2 * fwd - enc_first;
+  return 2.0 * (fwd + bwd) * Cfg::batch * Cfg::seq;
+}
+constexpr double pixel_wm_flops() {
+  return wm_flops(encoder_macs().first, encoder_macs().total, embed_size(), decoder_macs());
+}
+constexpr MlpMacs lidar_enc() { return mlp_macs(kLidar, Cfg::vec_units, Cfg::vec_layers, 0); }
+constexpr double lidar_dec() { return mlp_macs(kF, Cfg::vec_units, Cfg::vec_layers, kLidar).total; }
+constexpr double lidar_wm_flops() {
+  return wm_flops(lidar_enc().first, lidar_enc().total, Cfg::vec_units, lidar_dec());
+}
+
+/// Actor-critic update. Columns: N starts, H steps, NC = (H+1)·N trajectory columns.
+///   forward:  actor on NC; img_step on H·N; reward, cost, cont, 2 critics and
+///             2 slow critics on NC.
+///   backward: reward, cost, critic, cost-critic heads activation gradients (1x)
+///             on NC; img_step activation gradients (1x) on H·N; actor weight
+///             gradients + hidden input gradients (2x − first) on H·N; both
+///             critics' weight gradients + hidden input gradients (2x − first) on NC.
+constexpr double ac_flops() {
+  constexpr double n = Cfg::imag_starts, h = Cfg::horizon, nc = (Cfg::horizon + 1) * n, hn = h * n;
+  const double fwd = actor_head().total * nc + img_step_macs() * hn + (6 * bins_head().total + cont_head().total) * nc;
+  const double bwd = 4 * bins_head().total * nc + img_step_macs() * hn +
+                     (2 * actor_head().total - actor_head().first) * hn +
+                     2 * (2 * bins_head().total - bins_head().first) * nc;
+  return 2.0 * (fwd + bwd);
+}
+/// Policy step, one column: encoder, img_step, posterior, actor.
+constexpr double policy_flops(double enc_total, double embed) {
+  return 2.0 * (enc_total + img_step_macs() + posterior_macs(embed) + actor_head().total);
+}
+
+// ---- Rigs, built once per process. ----
+
+template <class WM, class Spec>
+struct WmRig {
+  using S = typename WM::S;
+  pig::Bound<typename WM::Params> p;
+  pig::Bound<typename WM::Grads> g;
+  std::unique_ptr<pig::Bound<typename WM::Work>> w = WM::make_work();
+  typename WM::LossConfig cfg;
+  pig::AdamGroup<typename WM::Params> adam{"world_model", pig::AdamConfig{}};
+  pig::Rng rng{4};
+  bool warm = false;
+
+  WmRig() {
+    WM::init(p.set, rng);
+    auto batch = std::make_unique<pig::train::ReplayBatch<Spec, WM::B, WM::T>>();
+    for (auto& v : batch->image) v = static_cast<std::uint8_t>(rng.below(256));
+    for (auto& v : batch->vec) v = static_cast<float>(rng.uniform(0, 3));
+    for (auto& a : batch->action) a = static_cast<float>(rng.uniform(-1, 1));
+    for (std::size_t j = 0; j < batch->reward.size(); ++j) {
+      batch->reward[j] = static_cast<float>(rng.normal());
+      batch->cost[j] = static_cast<float>(rng.below(2));
+      batch->is_first[j] = j < std::size_t(WM::B) || rng.below(200) == 0;
+      batch->is_terminal[j] = rng.below(500) == 0;
+    }
+    WM::load(*batch, w->set);
+  }
+  double step() {
+    g.buffer.set_zero();
+    const auto m = WM::loss(p.set, cfg, rng, w->set);
+    WM::backward(p.set, cfg, w->set, g.set);
+    adam.step(p.buffer, g.buffer);
+    return m.loss;
+  }
+  /// One untimed warm-up update per process, none on google-benchmark's later calls.
+  int warmup() {
+    const int n = warm ? 0 : 1;
+    warm = true;
+    return n;
+  }
+};
+
+template <class WM, class Spec>
+WmRig<WM, Spec>& wm_rig() {
+  static const auto rig = std::make_unique<WmRig<WM, Spec>>();
+  return *rig;
+}
+
+template <class WM, class Spec>
+void wm_train(benchmark::State& state, double flops) {
+  auto& rig = wm_rig<WM, Spec>();
+  pig::bench::run(
+      state, flops,
+      [&] {
+        const double loss = rig.step();
+        benchmark::DoNotOptimize(loss);
+      },
+      rig.warmup());
+}
+
+void BM_WorldModelTrain_Small(benchmark::State& state) { wm_train<PixelWM, PixelSpec>(state, pixel_wm_flops()); }
+BENCHMARK(BM_WorldModelTrain_Small)->Name("BM_WorldModelTrain/Small")->Unit(benchmark::kMillisecond);
+
+void BM_WorldModelTrain_SmallLidar(benchmark::State& state) {
+  wm_train<LidarWM, LidarSpec>(state, lidar_wm_flops());
+}
+BENCHMARK(BM_WorldModelTrain_SmallLidar)->Name("BM_WorldModelTrain/SmallLidar")->Unit(benchmark::kMillisecond);
+
+using AC = pig::agent::ActorCritic<Cfg, PixelWM>;
+
+struct AcRig {
+  WmRig<PixelWM, PixelSpec>& wm = wm_rig<PixelWM, PixelSpec>();
+  pig::Rng rng{9};
+  std::unique_ptr<AC> ac;
+  bool warm = false;
+  AcRig() {
+    PixelWM::loss(wm.p.set, wm.cfg, wm.rng, wm.w->set);  // posteriors of the batch: the starts
+    ac = std::make_unique<AC>(pig::agent::ActorCriticConfig{}, rng);
+  }
+};
+
+void BM_ActorCriticTrain_Small(benchmark::State& state) {
+  static const auto rig = std::make_unique<AcRig>();
+  pig::bench::run(
+      state, ac_flops(),
+      [&] {
+        const auto m = rig->ac->update(rig->wm.p.set, rig->wm.w->set, rig->rng);
+        benchmark::DoNotOptimize(m.actor_loss);
+      },
+      rig->warm ? 0 : 2);
+  rig->warm = true;
+}
+BENCHMARK(BM_ActorCriticTrain_Small)->Name("BM_ActorCriticTrain/Small")->Unit(benchmark::kMillisecond);
+
+template <class WM>
+struct PolicyRig {
+  using S = typename WM::S;
+  using Actor = typename AC::Actor;
+  using Pol = pig::agent::Policy<WM, Actor, 1>;
+  pig::Bound<typename WM::Params> wm;
+  pig::Bound<typename Actor::Params> actor;
+  Pol policy;
+  pig::Rng rng{11};
+  float action[Cfg::action] = {};
+  int t = 0;
+  PolicyRig() {
+    WM::init(wm.set, rng);
+    Actor::init(actor.set, rng, 1.0);
+    auto obs = policy.obs();
+    for (int i = 0; i < obs.rows(); ++i) obs(i, 0) = static_cast<S>(rng.uniform(0, 1));
+  }
+  void step() {
+    const bool first = t++ % 1000 == 0;
+    policy.act(wm.set, actor.set, &first, rng, true, action);
+    benchmark::DoNotOptimize(action);
+  }
+};
+
+template <class WM>
+void policy_step(benchmark::State& state, double flops) {
+  static const auto rig = std::make_unique<PolicyRig<WM>>();
+  pig::bench::run(state, flops, [&] { rig->step(); }, 10);
+}
+
+void BM_PolicyStep_Small(benchmark::State& state) {
+  policy_step<PixelWM>(state, policy_flops(encoder_macs().total, embed_size()));
+}
+BENCHMARK(BM_PolicyStep_Small)->Name("BM_PolicyStep/Small")->Unit(benchmark::kMicrosecond);
+
+void BM_PolicyStep_SmallLidar(benchmark::State& state) {
+  policy_step<LidarWM>(state, policy_flops(lidar_enc().total, Cfg::vec_units));
+}
+BENCHMARK(BM_PolicyStep_SmallLidar)->Name("BM_PolicyStep/SmallLidar")->Unit(benchmark::kMicrosecond);
+
+}  // namespace
