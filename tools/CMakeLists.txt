@@ -7,3 +7,8 @@ if(tool_srcs)
   target_link_libraries(pig_cli PRIVATE pig::env pig_fast)
   install(TARGETS pig_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
+# pig plot finds tools/plot.py in the source tree it was built from (or beside the binary).
+if(TARGET pig_cli)
+  target_compile_definitions(pig_cli PRIVATE PIG_TOOLS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  install(PROGRAMS ${CMAKE_CURRENT_SOURCE_DIR}/plot.py DESTINATION ${CMAKE_INSTALL_DATADIR}/pig)
+endif()

@@ -4,6 +4,9 @@
 // table of tools/pig.cpp. A command gets argv with argv[0] = its own name and
 // returns the process exit code: 0 success, 1 runtime failure, 2 usage error.
 
+#include <cstdint>
+#include <string>
+
 namespace pig::tools {
 
 /// Exit codes shared by every command.
@@ -15,5 +18,17 @@ inline constexpr int kExitUsage = 2;
 int cmd_render(int argc, char** argv);
 /// Usage text of `pig render`, for `pig help render` and errors.
 const char* render_usage();
+
+/// `pig train`: SafeDreamer training into a run directory (tools/train.cpp).
+int cmd_train(int argc, char** argv);
+const char* train_usage();
+/// `pig eval`: episodes with a run's checkpoint (tools/eval.cpp).
+int cmd_eval(int argc, char** argv);
+const char* eval_usage();
+/// Shared with tools/train.cpp, which holds the compiled models: evaluates the run in `dir`.
+int eval_run(const std::string& dir, int episodes, bool has_seed, std::uint64_t seed);
+/// `pig plot`: return and cost curves via tools/plot.py (tools/plot.cpp).
+int cmd_plot(int argc, char** argv);
+const char* plot_usage();
 
 }  // namespace pig::tools

@@ -20,6 +20,9 @@ struct Command {
 const Command kCommands[] = {
     {"render", &pig::tools::cmd_render, &pig::tools::render_usage,
      "roll out a policy and write camera and top-down PNG frames"},
+    {"train", &pig::tools::cmd_train, &pig::tools::train_usage, "train SafeDreamer on a task into a run directory"},
+    {"eval", &pig::tools::cmd_eval, &pig::tools::eval_usage, "evaluate a run's checkpoint over fresh episodes"},
+    {"plot", &pig::tools::cmd_plot, &pig::tools::plot_usage, "plot return and cost curves of runs (matplotlib)"},
 };
 
 void print_usage(std::FILE* to) {
