@@ -9,6 +9,10 @@
 #include <cmath>
 #include <cstddef>
 #include <memory>
+#include <string>
+#include <type_traits>
+#include <utility>
+#include <vector>
 
 #include "gradcheck.hpp"
 #include "pig/pig.hpp"
@@ -28,6 +32,25 @@ void fill_uniform(pig::Tensor<S, R, C>& t, pig::Rng& rng, double lo = -1, double
 template <class Set>
 void fill_set(Set& set, pig::Rng& rng, double lo = -1, double hi = 1) {
   pig::for_each_tensor(set, [&](const std::string&, auto& t) { fill_uniform(t, rng, lo, hi); });
+}
+
+/// Copies every tensor of `src` into the same-named tensor of `dst`, casting
+/// the scalar (float and double buffers pad differently, so their flat
+/// buffers do not line up).
+template <class Src, class Dst>
+void copy_cast(Src& src, Dst& dst) {
+  std::vector<std::pair<const void*, int>> from;
+  pig::for_each_tensor(src, [&](const std::string&, auto& t) { from.emplace_back(t.data, t.size); });
+  std::size_t k = 0;
+  pig::for_each_tensor(dst, [&](const std::string&, auto& t) {
+    REQUIRE(k < from.size());
+    REQUIRE(from[k].second == t.size);
+    using SrcScalar = typename Src::Scalar;
+    const auto* p = static_cast<const SrcScalar*>(from[k].first);
+    for (int i = 0; i < t.size; ++i) t.data[i] = static_cast<std::remove_reference_t<decltype(t.data[0])>>(p[i]);
+    ++k;
+  });
+  REQUIRE(k == from.size());
 }
 
 /// Input, output, loss weights and input gradient of one layer call.

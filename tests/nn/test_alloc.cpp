@@ -89,7 +89,9 @@ void check_no_alloc(const char* what) {
 }  // namespace
 
 TEST_CASE("nn: forward + backward allocate nothing after warm-up") {
-  REQUIRE(pig::test::counts_malloc());
+  // Sanitizer builds count operator new only (alloc_counter.hpp); the plain
+  // build counts malloc too.
+  if (!pig::test::counts_malloc()) MESSAGE("sanitized build: counting operator new only");
   check_no_alloc<LayerRig<pig::nn::Dense<float, 256, 256, true>, 1>>("dense 256x256 batch 1");
   check_no_alloc<LayerRig<pig::nn::Dense<float, 256, 256, false>, 64>>("dense 256x256 batch 64");
   check_no_alloc<LayerRig<pig::nn::Dense<float, 256, 1, true>, 64>>("dense 256->1 batch 64");

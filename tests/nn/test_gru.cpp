@@ -255,17 +255,19 @@ TEST_CASE("gru: float BPTT agrees with double, same seed is bit-identical") {
   pig::test::fill_set(ud->set, rng);
   ud->set.dh0.flat().setZero();
   for (auto& d : ud->set.dx) d.flat().setZero();
-  pf.buffer.flat() = pd.buffer.flat().cast<float>();
-  uf->buffer.flat() = ud->buffer.flat().cast<float>();
-  uf2->buffer.flat() = uf->buffer.flat();
+  pig::test::copy_cast(pd.set, pf.set);
+  pig::test::copy_cast(ud->set, uf->set);
+  pig::test::copy_cast(ud->set, uf2->set);
   ud->set.forward(pd.set);
   ud->set.backward(pd.set, gd.set);
   uf->set.forward(pf.set);
   uf->set.backward(pf.set, gf.set);
   uf2->set.forward(pf.set);
   uf2->set.backward(pf.set, gf2.set);
+  pig::Bound<Ud::G::Grads> gfd;  // the float gradients in double layout
+  pig::test::copy_cast(gf.set, gfd.set);
   const double gscale = gd.buffer.flat().cwiseAbs().maxCoeff();
-  CHECK((gf.buffer.flat().cast<double>() - gd.buffer.flat()).cwiseAbs().maxCoeff() < 1e-4 * gscale);
+  CHECK((gfd.buffer.flat() - gd.buffer.flat()).cwiseAbs().maxCoeff() < 1e-4 * gscale);
   CHECK((uf->set.h[T].map().cast<double>() - ud->set.h[T].map()).cwiseAbs().maxCoeff() < 1e-5);
   CHECK((uf->set.dh0.map().cast<double>() - ud->set.dh0.map()).cwiseAbs().maxCoeff() <
         1e-4 * ud->set.dh0.flat().cwiseAbs().maxCoeff());

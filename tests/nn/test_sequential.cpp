@@ -171,9 +171,8 @@ TEST_CASE("mlp: float instantiation agrees with double") {
   Md::init(pd.set, rng);
   fill_uniform(iod.set.x, rng);
   fill_uniform(iod.set.r, rng);
-  REQUIRE(pd.buffer.size() == pf.buffer.size() * 1);
-  pf.buffer.flat() = pd.buffer.flat().cast<float>();
-  iof.buffer.flat() = iod.buffer.flat().cast<float>();
+  pig::test::copy_cast(pd.set, pf.set);
+  pig::test::copy_cast(iod.set, iof.set);
   Md::forward(pd.set, iod.set.x.map(), iod.set.y.map(), cd.set);
   Mf::forward(pf.set, iof.set.x.map(), iof.set.y.map(), cf.set);
   Md::backward(pd.set, cd.set, wd.set, iod.set.x.map(), iod.set.y.map(), iod.set.r.map(), iod.set.dx.map(), gd.set);
@@ -183,5 +182,7 @@ TEST_CASE("mlp: float instantiation agrees with double") {
   };
   CHECK(rel(iof.set.y.map(), iod.set.y.map()) < 1e-5);
   CHECK(rel(iof.set.dx.map(), iod.set.dx.map()) < 1e-4);
-  CHECK(rel(gf.buffer.flat(), gd.buffer.flat()) < 1e-4);
+  pig::Bound<Md::Grads> gfd;  // the float gradients in double layout
+  pig::test::copy_cast(gf.set, gfd.set);
+  CHECK(rel(gfd.buffer.flat(), gd.buffer.flat()) < 1e-4);
 }
