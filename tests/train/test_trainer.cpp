@@ -117,7 +117,7 @@ struct NoisyPrivileged : Lidar {
 TEST_CASE("trainer: a short Tiny lidar run stays finite and writes parseable metrics") {
   const std::string dir = fresh_dir("trainer_short");
   const auto cfg = tiny_config(dir);
-  pig::train::prepare_run_dir(cfg, Agent::WM::T, false);
+  pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
   TinyTrainer tr(cfg);
   CHECK(tr.run() == pig::train::RunEnd::Finished);
   CHECK(tr.env_steps() == 1400);
@@ -164,13 +164,13 @@ TEST_CASE("trainer: interrupt and resume write the same metrics as an uninterrup
   const std::string da = fresh_dir("trainer_whole"), db = fresh_dir("trainer_resumed");
   {
     const auto cfg = tiny_config(da);
-    pig::train::prepare_run_dir(cfg, Agent::WM::T, false);
+    pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
     TinyTrainer tr(cfg);
     REQUIRE(tr.run() == pig::train::RunEnd::Finished);
   }
   const auto cb = tiny_config(db);
   {
-    pig::train::prepare_run_dir(cb, Agent::WM::T, false);
+    pig::train::prepare_run_dir(cb, Agent::WM::BT, false);
     TinyTrainer tr(cb);
     std::atomic<bool> stop{false};
     // Mid-episode and mid-log-period: the resume must replay the episode's actions.
@@ -183,7 +183,7 @@ TEST_CASE("trainer: interrupt and resume write the same metrics as an uninterrup
     std::ofstream(db + "/metrics.jsonl", std::ios::app) << "{\"step\": 9999, \"kind\": \"train\"}\n";
   }
   {
-    pig::train::prepare_run_dir(cb, Agent::WM::T, true);
+    pig::train::prepare_run_dir(cb, Agent::WM::BT, true);
     TinyTrainer tr(cb);
     tr.resume();
     CHECK(tr.env_steps() == 1108);
@@ -202,20 +202,20 @@ TEST_CASE("trainer: interrupt and resume write the same metrics as an uninterrup
 TEST_CASE("trainer: a directory holding another run is refused and left untouched") {
   const std::string dir = fresh_dir("trainer_refuse");
   auto a = tiny_config(dir);
-  pig::train::prepare_run_dir(a, Agent::WM::T, false);
+  pig::train::prepare_run_dir(a, Agent::WM::BT, false);
   const std::string before = pig::train::read_text_file(dir + "/config.json");
   std::ofstream(dir + "/metrics.jsonl") << "sentinel\n";
 
   auto b = a;
   b.seed = 4;
-  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(b, Agent::WM::T, false), doctest::Contains("different run"),
+  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(b, Agent::WM::BT, false), doctest::Contains("different run"),
                        pig::Error);
-  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(b, Agent::WM::T, true), doctest::Contains("different run"),
+  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(b, Agent::WM::BT, true), doctest::Contains("different run"),
                        pig::Error);
   // The same run again without --resume, and --resume without a checkpoint.
-  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(a, Agent::WM::T, false), doctest::Contains("--resume"),
+  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(a, Agent::WM::BT, false), doctest::Contains("--resume"),
                        pig::Error);
-  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(a, Agent::WM::T, true), doctest::Contains("no checkpoint"),
+  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(a, Agent::WM::BT, true), doctest::Contains("no checkpoint"),
                        pig::Error);
   CHECK(pig::train::read_text_file(dir + "/config.json") == before);
   CHECK(pig::train::read_text_file(dir + "/metrics.jsonl") == "sentinel\n");
@@ -225,7 +225,7 @@ TEST_CASE("trainer: a directory holding another run is refused and left untouche
   std::ofstream(other + "/notes.txt") << "mine\n";
   auto c = a;
   c.out = other;
-  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(c, Agent::WM::T, false), doctest::Contains("not a pig run"),
+  CHECK_THROWS_WITH_AS(pig::train::prepare_run_dir(c, Agent::WM::BT, false), doctest::Contains("not a pig run"),
                        pig::Error);
   CHECK(!fs::exists(other + "/config.json"));
   CHECK(pig::train::read_text_file(other + "/notes.txt") == "mine\n");
@@ -235,7 +235,7 @@ TEST_CASE("trainer: a directory holding another run is refused and left untouche
   auto d = tiny_config(dd);
   d.steps = 100;
   d.eval_every = 0;
-  pig::train::prepare_run_dir(d, Agent::WM::T, false);
+  pig::train::prepare_run_dir(d, Agent::WM::BT, false);
   { std::ofstream(dd + "/checkpoint.bin", std::ios::binary) << "not a checkpoint"; }
   { std::ofstream(dd + "/replay.bin", std::ios::binary) << "not a replay"; }
   TinyTrainer tr(d);

@@ -82,18 +82,19 @@ struct TrainConfig {
   double cost_limit = 2.0;             ///< d of the augmented Lagrangian (paper appendix)
   std::string out;                     ///< run directory
 
-  /// Records the run produces: one per policy step plus one closing record per
-  /// episode, and a window's worth of slack.
-  std::int64_t resolved_capacity(int seq) const {
+  /// Records the run produces (one per policy step plus one closing record per
+  /// episode, with some slack), at least the prefill of max(prefill, B·T).
+  std::int64_t resolved_capacity(int batch_steps) const {
     if (replay_capacity > 0) return replay_capacity;
     const std::int64_t policy_steps = (steps + action_repeat - 1) / action_repeat;
-    return std::min<std::int64_t>(1000000, policy_steps + policy_steps / 200 + 2 * seq + 8);
+    const std::int64_t fill = std::max<std::int64_t>(prefill, batch_steps);
+    return std::max(fill, std::min<std::int64_t>(1000000, policy_steps + policy_steps / 200 + 16));
   }
 };
 
 /// The run's identity as one flat JSON object (written to DIR/config.json and
 /// compared byte for byte when a directory is reused).
-inline std::string config_json(const TrainConfig& c, int seq) {
+inline std::string config_json(const TrainConfig& c, int batch_steps) {
   std::ostringstream os;
   os.precision(17);
   os << "{\n"
@@ -110,7 +111,7 @@ inline std::string config_json(const TrainConfig& c, int seq) {
      << "  \"eval_episodes\": " << c.eval_episodes << ",\n"
      << "  \"log_every\": " << c.log_every << ",\n"
      << "  \"checkpoint_every\": " << c.checkpoint_every << ",\n"
-     << "  \"replay_capacity\": " << c.resolved_capacity(seq) << ",\n"
+     << "  \"replay_capacity\": " << c.resolved_capacity(batch_steps) << ",\n"
      << "  \"cost_limit\": " << c.cost_limit << "\n"
      << "}\n";
   return os.str();
@@ -168,11 +169,11 @@ inline std::string read_text_file(const std::string& path) {
 /// - resume: DIR/config.json must equal this config and the checkpoint must exist;
 /// - otherwise (DIR holds another run, or this run without --resume) pig::Error,
 ///   and nothing in DIR is touched.
-inline void prepare_run_dir(const TrainConfig& c, int seq, bool resume) {
+inline void prepare_run_dir(const TrainConfig& c, int batch_steps, bool resume) {
   namespace fs = std::filesystem;
   PIG_CHECK(!c.out.empty(), "train: no run directory given");
   const fs::path dir(c.out), cfg = dir / "config.json";
-  const std::string want = config_json(c, seq);
+  const std::string want = config_json(c, batch_steps);
   std::error_code ec;
   if (fs::exists(dir, ec)) {
     PIG_CHECK(fs::is_directory(dir, ec), c.out, " exists and is not a directory");
@@ -306,7 +307,7 @@ class Trainer {
         agent_(std::make_unique<Agent>(agent_config(cfg), cfg.seed)),
         env_(make(cfg, cfg.seed)),
         eval_env_(make(cfg, cfg.seed ^ 0x5eed5eed5eed5eedull)),
-        replay_(std::make_unique<Replay<Spec>>(static_cast<std::size_t>(cfg.resolved_capacity(T)))),
+        replay_(std::make_unique<Replay<Spec>>(static_cast<std::size_t>(cfg.resolved_capacity(B * T)))),
         batch_(std::make_unique<Batch>()),
         eval_policy_(std::make_unique<Pol>()),
         ratio_(cfg.train_ratio / double(B * T)),
