@@ -23,7 +23,12 @@ function(pig_test_area area)
   target_link_libraries(${exe} PRIVATE doctest::doctest pig_warnings ${ARGN})
   # -O2 keeps double-precision gradient checks quick; -ffp-contract=off keeps results
   # independent of FMA contraction decisions (Box2D does the same for determinism).
-  target_compile_options(${exe} PRIVATE -O2 -ffp-contract=off ${PIG_SAN_FLAGS})
+  # Sanitizer builds use -O1 (the usual ASan level; compiles much faster on 2 cores).
+  if(PIG_SANITIZE)
+    target_compile_options(${exe} PRIVATE -O1 -ffp-contract=off ${PIG_SAN_FLAGS})
+  else()
+    target_compile_options(${exe} PRIVATE -O2 -ffp-contract=off)
+  endif()
   target_link_options(${exe} PRIVATE ${PIG_SAN_FLAGS})
   target_compile_definitions(${exe} PRIVATE PIG_TEST_DATA_DIR="${CMAKE_CURRENT_BINARY_DIR}/data_${area}")
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/data_${area})
@@ -75,4 +80,41 @@ endif()
 # The trainer tests drive real tasks of the env suite.
 if(PIG_HAVE_ENV AND TARGET test_train)
   target_link_libraries(test_train PRIVATE pig::env)
+endif()
+
+# Smoke tests of the pig CLI's train / eval / plot (tools/train.cpp, eval.cpp, plot.cpp):
+# a tiny lidar run, its evaluation and plot, and the usage errors (exit code 2) and
+# refusals (exit code 1) a user hits first.
+if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
+  set(cli_run ${CMAKE_CURRENT_BINARY_DIR}/data_cli/run)
+  set(cli_pig $<TARGET_FILE:pig_cli>)
+  add_test(NAME "cli: clean" COMMAND ${CMAKE_COMMAND} -E rm -rf ${CMAKE_CURRENT_BINARY_DIR}/data_cli)
+  set_tests_properties("cli: clean" PROPERTIES FIXTURES_SETUP pig_cli_clean)
+  add_test(NAME "cli: train tiny lidar"
+           COMMAND ${cli_pig} train --preset tiny --obs lidar --steps 1200 --train-ratio 10 --eval-every 600
+                   --eval-episodes 1 --log-every 200 --seed 1 --quiet --out ${cli_run})
+  set_tests_properties("cli: train tiny lidar" PROPERTIES FIXTURES_REQUIRED pig_cli_clean FIXTURES_SETUP pig_cli_run
+                       PASS_REGULAR_EXPRESSION "finished at 1200/1200 env steps")
+  add_test(NAME "cli: eval" COMMAND ${cli_pig} eval --run ${cli_run} --episodes 2 --seed 3)
+  set_tests_properties("cli: eval" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "return .* \\+- ")
+  add_test(NAME "cli: plot" COMMAND ${cli_pig} plot ${cli_run} --out ${cli_run}/curves.png --cost-limit 2)
+  set_tests_properties("cli: plot" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "wrote .*curves.png")
+  # Exit code and message: a wrapper shell checks both.
+  function(pig_cli_expect name code regex)
+    add_test(NAME "cli: ${name}"
+             COMMAND sh -c "out=$(\"$0\" \"$@\" 2>&1); rc=$?; echo \"$out\"; test $rc -eq ${code} && echo \"$out\" | grep -q -E -e '${regex}'"
+                     ${cli_pig} ${ARGN})
+    set_tests_properties("cli: ${name}" PROPERTIES FIXTURES_REQUIRED pig_cli_run)
+  endfunction()
+  pig_cli_expect("bad flag exits 2" 2 "unknown flag --bogus" train --bogus 1 --out ${cli_run}_x)
+  pig_cli_expect("bad number exits 2" 2 "needs an integer" train --steps ten --out ${cli_run}_x)
+  pig_cli_expect("pigdreamer not implemented exits 2" 2 "not implemented yet" train --method pigdreamer --out ${cli_run}_x)
+  pig_cli_expect("unknown task exits 2" 2 "unknown task" train --task SafetyPointGoal9 --out ${cli_run}_x)
+  pig_cli_expect("paper preset not compiled exits 2" 2 "not compiled" train --preset paper --out ${cli_run}_x)
+  pig_cli_expect("other run refused" 1 "different run" train --preset tiny --obs lidar --steps 1200 --seed 2 --quiet
+                 --out ${cli_run})
+  pig_cli_expect("same run without resume refused" 1 "--resume" train --preset tiny --obs lidar --steps 1200
+                 --train-ratio 10 --eval-every 600 --eval-episodes 1 --log-every 200 --seed 1 --quiet --out ${cli_run})
+  pig_cli_expect("eval without run exits 1" 1 "no config.json" eval --run ${cli_run}_missing)
+  pig_cli_expect("plot without metrics exits 1" 1 "no metrics.jsonl" plot ${cli_run}_missing --out ${cli_run}_x.png)
 endif()
