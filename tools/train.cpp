@@ -132,8 +132,8 @@ template <class Agent, class ObsKind>
 int train_with(const TrainOptions& o) {
   using Tr = train::Trainer<Agent, ObsKind, train::kGoal1Privileged>;
   const train::TrainConfig& c = o.cfg;
-  train::prepare_run_dir(c, Agent::WM::T, o.resume);
-  Tr tr(c);
+  Tr tr(c);  // validates the task's layout against the model before DIR is touched
+  train::prepare_run_dir(c, Agent::WM::BT, o.resume);
   if (o.resume) tr.resume();
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
