@@ -48,11 +48,12 @@ endif()
 add_library(pig_warnings INTERFACE)
 target_compile_options(pig_warnings INTERFACE -Wall -Wextra)
 add_library(pig_fast INTERFACE)
-target_link_libraries(pig_fast INTERFACE pig_warnings)
+target_compile_options(pig_fast INTERFACE -Wall -Wextra)
 if(PIG_NATIVE)
   # GCC 12 reports false 'maybe-uninitialized' / 'aggressive-loop-optimizations'
   # warnings from inside its own AVX-512 intrinsics headers when Eigen kernels
-  # are inlined at -march=native; they are not in our code, so silence exactly those.
+  # are inlined at -march=native; they are not in our code, so silence exactly
+  # those (after -Wall, which would turn them back on).
   target_compile_options(pig_fast INTERFACE -O3 -march=native
     $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized -Wno-aggressive-loop-optimizations>)
 endif()
