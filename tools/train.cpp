@@ -12,16 +12,18 @@
 // pixels and lidar on the small and tiny presets, sized for the SafetyPointGoal1
 // record layout.
 
-#include <unistd.h>
-
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
+#include <deque>
 #include <exception>
 #include <filesystem>
 #include <string>
+#include <utility>
 
 #include "args.hpp"
 #include "commands.hpp"
@@ -139,6 +141,8 @@ int train_with(const TrainOptions& o) {
   const auto t0 = Clock::now();
   const std::int64_t start_steps = tr.env_steps();
   auto last_print = t0 - std::chrono::seconds(10);
+  std::deque<std::pair<Clock::time_point, std::int64_t>> window{{t0, start_steps}};
+  bool in_prefill = true;
   const bool live = !o.quiet;
   std::fprintf(stderr, "pig train: %s on %s, preset %s, obs %s, %lld env steps, seed %llu -> %s%s\n", c.method.c_str(),
                c.task.c_str(), c.preset.c_str(), c.obs.c_str(), static_cast<long long>(c.steps),
@@ -149,8 +153,17 @@ int train_with(const TrainOptions& o) {
     const auto now = Clock::now();
     if (now - last_print < std::chrono::milliseconds(500) && p.env_steps < p.total_steps) return;
     last_print = now;
-    const double el = std::chrono::duration<double>(now - t0).count();
-    const double rate = el > 0 ? double(p.env_steps - start_steps) / el : 0;
+    // Rate over the last ~30 s of the current phase: the prefill runs thousands
+    // of times faster than training, so the run's average would promise far too
+    // early an end.
+    if (p.prefilling != in_prefill) {
+      in_prefill = p.prefilling;
+      window.clear();
+    }
+    window.push_back({now, p.env_steps});
+    while (window.size() > 2 && now - window.front().first > std::chrono::seconds(30)) window.pop_front();
+    const double span = std::chrono::duration<double>(now - window.front().first).count();
+    const double rate = span > 0 ? double(p.env_steps - window.front().second) / span : 0;  // 0 until two samples
     const double eta = rate > 0 ? double(p.total_steps - p.env_steps) / rate : -1;
     char ep[96] = "no episode yet";
     if (p.has_episode) std::snprintf(ep, sizeof ep, "last ep return %.2f cost %.0f", p.last_return, p.last_cost);
