@@ -68,7 +68,7 @@ struct WorldModelMetrics {
   double reward = 0;
   double cost = 0;     ///< weighted cost NLL
   double cont = 0;
-  double post_entropy = 0;
+  double post_entropy = 0;  ///< mean posterior entropy (nats, summed over groups)
 };
 
 template <class Cfg, template <class, int> class CodecT>
@@ -255,6 +255,7 @@ struct WorldModel {
     R::initial(p.rssm, w.init);
     const auto h0 = w.init.h0.map();
     const auto z0 = w.init.z0.map();
+    double entropy_sum = 0;
     for (int t = 0; t < T; ++t) {
       auto hp = w.hprev[t].map();
       auto zp = w.zprev.map();
@@ -293,6 +294,8 @@ struct WorldModel {
         prior0 = ic.prior.map();
         Dist::balanced_kl(cfg.kl, oc.post.map(), ic.prior.map(), w.l_klloss.map().template middleCols<B>(t * B),
                           w.l_kl.map().template middleCols<B>(t * B));
+        Dist::entropy(oc.post.map(), w.kl_b.map());
+        entropy_sum += w.kl_b.map().template cast<double>().sum();
       } else {
         Dist::kl(post0, ic.prior.map(), w.kl_a.map());
         Dist::kl(oc.post.map(), prior0, w.kl_b.map());
@@ -321,6 +324,7 @@ struct WorldModel {
     m.reward = w.l_rew.map().template cast<double>().sum() / n;
     m.cost = w.l_cost.map().template cast<double>().sum() / n;
     m.cont = w.l_cont.map().template cast<double>().sum() / n;
+    m.post_entropy = entropy_sum / n;  // 0 in frozen mode (not recomputed there)
     m.loss = m.kl_loss + cfg.decoder_scale * m.decoder + cfg.reward_scale * m.reward + cfg.cost_scale * m.cost +
              cfg.cont_scale * m.cont;
     return m;

@@ -251,13 +251,13 @@ template <class C, int F>
 using Goal1Lidar = model::VectorCodec<C, kGoal1Sensors, F>;
 
 /// What one "train" line reports: the mean over the updates since the last line.
-/// (WorldModelMetrics::post_entropy is left out: the world model does not fill it yet.)
-inline constexpr std::array<const char*, 24> kTrainFields = {
+inline constexpr std::array<const char*, 25> kTrainFields = {
     "wm_loss",       "kl",          "kl_loss",          "decoder",          "reward_loss",
     "cost_loss",     "cont_loss",   "actor_loss",       "critic_loss",
     "cost_critic_loss", "entropy",  "return_mean",      "cost_return_mean", "value_mean",
     "return_scale",  "imag_reward", "imag_cost",        "penalty",          "j_c",
-    "lambda",        "mu",          "wm_grad_norm",     "actor_grad_norm",  "critic_grad_norm"};
+    "lambda",        "mu",          "wm_grad_norm",     "actor_grad_norm",  "critic_grad_norm",
+    "post_entropy"};
 
 inline std::array<double, kTrainFields.size() + 1> train_values(const agent::TrainMetrics& m) {
   return {m.wm.loss,          m.wm.kl,           m.wm.kl_loss,       m.wm.decoder,          m.wm.reward,
@@ -265,7 +265,7 @@ inline std::array<double, kTrainFields.size() + 1> train_values(const agent::Tra
           m.ac.cost_critic_loss, m.ac.entropy,   m.ac.return_mean,   m.ac.cost_return_mean, m.ac.value_mean,
           m.ac.return_scale,  m.ac.imag_reward,  m.ac.imag_cost,     m.ac.penalty,          m.ac.j_c,
           m.ac.lambda,        m.ac.mu,           m.wm_grad_norm,     m.ac.actor_grad_norm,  m.ac.critic_grad_norm,
-          m.ac.cost_critic_grad_norm};
+          m.wm.post_entropy,  m.ac.cost_critic_grad_norm};
 }
 
 /// A live view for progress displays (called after every policy step).
