@@ -50,12 +50,13 @@ target_compile_options(pig_warnings INTERFACE -Wall -Wextra)
 add_library(pig_fast INTERFACE)
 target_compile_options(pig_fast INTERFACE -Wall -Wextra)
 if(PIG_NATIVE)
-  # GCC 12 reports false 'maybe-uninitialized' / 'aggressive-loop-optimizations'
-  # warnings from inside its own AVX-512 intrinsics headers when Eigen kernels
-  # are inlined at -march=native; they are not in our code, so silence exactly
-  # those (after -Wall, which would turn them back on).
+  # GCC 12 reports false '(maybe-)uninitialized' ('__Y' in avx512fintrin.h) and
+  # 'aggressive-loop-optimizations' warnings from inside its own AVX-512
+  # intrinsics headers when Eigen kernels are inlined at -march=native. They are
+  # not in our code, so silence exactly those here (after -Wall, which would turn
+  # them back on); the tests build without -march=native and keep them on.
   target_compile_options(pig_fast INTERFACE -O3 -march=native
-    $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized -Wno-aggressive-loop-optimizations>)
+    $<$<CXX_COMPILER_ID:GNU>:-Wno-uninitialized -Wno-maybe-uninitialized -Wno-aggressive-loop-optimizations>)
 endif()
 
 if(PIG_BUILD_TESTS OR PIG_BUILD_BENCH)
