@@ -123,12 +123,12 @@ TEST_CASE("world model: is_first resets to the learned initial state") {
   auto& w = fx.w->set;
   // Column 1 resets at t = 3: its h_3 equals h_0 of any sequence (h0, z0, a = 0).
   for (int i = 0; i < WM::D; ++i) {
-    CHECK(w.hprev[3](i, 1) == w.init.h0(i, 0));
-    CHECK(w.img[3].h(i, 1) == w.img[0].h(i, 0));
+    CHECK(w.seq.hprev[3](i, 1) == w.seq.init.h0(i, 0));
+    CHECK(w.seq.img[3].h(i, 1) == w.seq.img[0].h(i, 0));
   }
   for (int k = 0; k < WM::A; ++k) CHECK(w.act_prev(k, 3 * WM::B + 1) == 0.0);
   // Column 0 does not reset: its h_3 differs.
-  CHECK(w.img[3].h.map().col(0) != w.img[0].h.map().col(0));
+  CHECK(w.seq.img[3].h.map().col(0) != w.seq.img[0].h.map().col(0));
 }
 
 TEST_CASE("world model: overfitting a fixed batch lowers the loss and updates allocate nothing") {

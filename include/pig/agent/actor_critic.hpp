@@ -83,28 +83,25 @@ template <class Cfg, class WM>
 struct ActorCritic {
   using S = typename Cfg::Scalar;
   using Scalar = S;
-  static constexpr int D = WM::D, SK = WM::SK, F = WM::F, A = WM::A, Bins = WM::Bins;
+  static constexpr int F = WM::F, HF = WM::HF, A = WM::A, Bins = WM::Bins;
   static constexpr int N = Cfg::imag_starts;
   static constexpr int H = Cfg::horizon;
   static constexpr int K1 = H + 1;
   static constexpr int NC = K1 * N;  ///< columns of the stacked trajectory
   static constexpr int BT = WM::BT;
-  using R = typename WM::R;
-  using Dist = typename WM::Dist;
   using Actor = model::Head<S, F, 2 * A, Cfg::units, Cfg::head_layers>;
-  using Critic = model::Head<S, F, Bins, Cfg::units, Cfg::head_layers>;
+  using Critic = model::Head<S, HF, Bins, Cfg::units, Cfg::head_layers>;
   using Normal = NormalHead<S, A, N>;
   using Two = typename WM::Two;
   using Norm = ReturnNormalizer<S, H * N>;
 
   struct Work {
     using Scalar = S;
-    Tensor<S, F, NC> feat;   // (F, (H+1)·N): block k holds f_k of all starts
-    Tensor<S, F, NC> actor_in;  // sg(f_k): the actor's input, a constant copy of feat
-    Tensor<S, 1, N> cont0;   // 1 − is_terminal of the starts
-    std::array<typename R::template ImgCache<N>, H> img;
-    Tensor<S, SK, NC> zs, zp0;  // draws and their probabilities (frozen mode)
-    Tensor<S, SK, N> pcur;
+    Tensor<S, HF, NC> feat;     // (HF, (H+1)·N): block k holds the heads' feature of all starts
+    Tensor<S, F, NC> actor_in;  // sg(f_k): the actor's input (top F rows of feat), a constant copy
+    Tensor<S, 1, N> cont0;      // 1 − is_terminal of the starts
+    std::array<typename WM::template ImagCache<N>, H> img;
+    typename WM::template ImagWork<N> iw;
     std::array<typename Actor::template Cache<N>, K1> act_c;
     std::array<typename Normal::Cache, K1> norm_c;
     Tensor<S, 2 * A, NC> act_out;
@@ -120,14 +117,11 @@ struct ActorCritic {
     Tensor<S, 1, N> ent, dent;
     Tensor<S, 1, NC> dm, tgt, dscale, lrow;
     Tensor<S, Bins, NC> dlogits;
-    Tensor<S, F, NC> dfeat;
+    Tensor<S, HF, NC> dfeat;
     typename Critic::template Workspace<NC> head_w;
     typename Actor::template Workspace<N> actor_w;
     Tensor<S, 2 * A, N> dout;
     Tensor<S, A, N> da;
-    typename R::template Work<N> rw;
-    Tensor<S, D, N> dh, carry_h;
-    Tensor<S, SK, N> dz, carry_z, dprior;
 
     bool frozen = false;
     double frozen_scale = 1;
@@ -139,9 +133,7 @@ struct ActorCritic {
       f("actor_in", actor_in);
       f("cont0", cont0);
       f("img", img);
-      f("zs", zs);
-      f("zp0", zp0);
-      f("pcur", pcur);
+      f("iw", iw);
       f("act_c", act_c);
       f("norm_c", norm_c);
       f("act_out", act_out);
@@ -198,12 +190,6 @@ struct ActorCritic {
       f("actor_w", actor_w);
       f("dout", dout);
       f("da", da);
-      f("rw", rw);
-      f("dh", dh);
-      f("carry_h", carry_h);
-      f("dz", dz);
-      f("carry_z", carry_z);
-      f("dprior", dprior);
     }
   };
 
@@ -254,7 +240,7 @@ struct ActorCritic {
     }
     for (int i = 0; i < N; ++i) {
       const int j = w.perm[static_cast<std::size_t>(i)];
-      w.feat.map().col(i) = wm.feat.map().col(j);
+      w.feat.map().col(i) = WM::features(wm).map().col(j);
       w.cont0(0, i) = wm.cont(0, j);
     }
   }
@@ -299,9 +285,10 @@ struct ActorCritic {
     for (int k = 0; k <= H; ++k) {
       auto fk = w.feat.map().template middleCols<N>(k * N);
       auto in_k = w.actor_in.map().template middleCols<N>(k * N);
-      // The actor reads sg(f_k). Frozen mode keeps the stored copy, so a
-      // perturbed actor does not see the states its own perturbation moved.
-      if (!w.frozen) in_k = fk;
+      // The actor reads sg(f_k) (for PIGDreamer the naive f^-_k, the top F
+      // rows). Frozen mode keeps the stored copy, so a perturbed actor does not
+      // see the states its own perturbation moved.
+      if (!w.frozen) in_k = fk.template topRows<F>();
       auto out_k = w.act_out.map().template middleCols<N>(k * N);
       auto a_k = w.act.map().template middleCols<N>(k * N);
       auto eps_k = w.eps.map().template middleCols<N>(k * N);
@@ -319,21 +306,8 @@ struct ActorCritic {
       // RSSM action clip: a·sg(1/max(1, |a|)) (algo.md §1).
       auto clip_k = w.clip.map().template middleCols<N>(k * N);
       if (!w.frozen) clip_k = a_k.unaryExpr([](S x) { return S(1) / std::max(S(1), std::abs(x)); });
-      auto& ic = w.img[static_cast<std::size_t>(k)];
-      R::img_step(wm.rssm, fk.template topRows<D>(), fk.template bottomRows<SK>(),
-                  (a_k.array() * clip_k.array()).matrix(), ic);
-      auto fn = w.feat.map().template middleCols<N>((k + 1) * N);
-      auto zs = w.zs.map().template middleCols<N>((k + 1) * N);
-      auto zp = w.zp0.map().template middleCols<N>((k + 1) * N);
-      fn.template topRows<D>() = ic.h.map();
-      if (!w.frozen) {
-        Dist::sample(ic.prior.map(), rng, zs);
-        Dist::probs(ic.prior.map(), zp);
-        fn.template bottomRows<SK>() = zs;
-      } else {
-        Dist::probs(ic.prior.map(), w.pcur.map());
-        fn.template bottomRows<SK>() = zs + w.pcur.map() - zp;
-      }
+      WM::template imag_step<N>(wm, fk, (a_k.array() * clip_k.array()).matrix(), w.img[static_cast<std::size_t>(k)],
+                                w.feat.map().template middleCols<N>((k + 1) * N), rng, w.frozen, w.iw);
     }
     // Heads and critics over the whole stacked trajectory at once.
     WM::RewardHead::forward(wm.reward, w.feat.map(), w.rew_l.map(), w.rew_c);
@@ -468,22 +442,15 @@ struct ActorCritic {
     head_backward(critic.set, w.crit_c, w.crit_l, w, w.dv, 0);
     head_backward(cost_critic.set, w.ccrit_c, w.ccrit_l, w, w.dcv, 0);
     // Reverse sweep through the trajectory into the actions and the actor.
-    w.carry_h.map().setZero();
-    w.carry_z.map().setZero();
     const S eta = static_cast<S>(cfg.actent);
     for (int k = H; k >= 1; --k) {
-      const auto fk = w.dfeat.map().template middleCols<N>(k * N);
-      w.dh.map() = fk.template topRows<D>() + w.carry_h.map();
-      w.dz.map() = fk.template bottomRows<SK>() + w.carry_z.map();
-      auto& ic = w.img[static_cast<std::size_t>(k - 1)];
-      w.dprior.map().setZero();
-      Dist::sample_backward(ic.prior.map(), w.dz.map(), w.dprior.map());
-      w.carry_h.map().setZero();
-      w.carry_z.map().setZero();
+      // dfeat block k is complete (heads, critics and step k+1); the step's
+      // backward adds its share into block k−1 and into the action.
       w.da.map().setZero();
-      const auto fprev = w.feat.map().template middleCols<N>((k - 1) * N);
-      R::img_step_backward(wm.rssm, ic, w.rw, fprev.template topRows<D>(), w.dh.map(), w.dprior.map(),
-                           w.carry_h.map(), w.carry_z.map(), w.da.map(), nn::skip);
+      WM::template imag_step_backward<N>(wm, w.img[static_cast<std::size_t>(k - 1)], w.iw,
+                                         w.feat.map().template middleCols<N>((k - 1) * N),
+                                         w.dfeat.map().template middleCols<N>(k * N),
+                                         w.dfeat.map().template middleCols<N>((k - 1) * N), w.da.map());
       w.da.map().array() *= w.clip.map().template middleCols<N>((k - 1) * N).array();
       auto& nc = w.norm_c[static_cast<std::size_t>(k - 1)];
       w.dout.map().setZero();

@@ -38,16 +38,19 @@ struct TrainMetrics {
   double wm_grad_norm = 0;
 };
 
-template <class Cfg, template <class, int> class CodecT>
-class SafeDreamer {
+/// One Dreamer-style safe agent around a world model type: SafeDreamer with
+/// model::WorldModel, PIGDreamer and the privileged baselines with
+/// model::PrivilegedWorldModel (agent/pig_dreamer.hpp).
+template <class Cfg, class WorldModelT>
+class Dreamer {
  public:
   using S = typename Cfg::Scalar;
-  using WM = model::WorldModel<Cfg, CodecT>;
+  using WM = WorldModelT;
   using AC = ActorCritic<Cfg, WM>;
   using Pol = Policy<WM, typename AC::Actor, 1>;
   using LossConfig = typename WM::LossConfig;
 
-  SafeDreamer(const SafeDreamerConfig& cfg, std::uint64_t seed, LossConfig loss = {})
+  Dreamer(const SafeDreamerConfig& cfg, std::uint64_t seed, LossConfig loss = {})
       : cfg_(cfg), loss_(loss), rng_(seed), wm_opt_("world_model", cfg.wm_opt), work_(WM::make_work()) {
     WM::init(wm_.set, rng_);
     ac_ = std::make_unique<AC>(cfg.ac, rng_);
@@ -115,5 +118,8 @@ class SafeDreamer {
   Pol policy_;
   RetnormState retnorm_state_;
 };
+
+template <class Cfg, template <class, int> class CodecT>
+using SafeDreamer = Dreamer<Cfg, model::WorldModel<Cfg, CodecT>>;
 
 }  // namespace pig::agent

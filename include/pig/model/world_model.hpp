@@ -44,7 +44,9 @@
 #include "pig/dist/two_hot.hpp"
 #include "pig/model/config.hpp"
 #include "pig/model/heads.hpp"
+#include "pig/model/imagine.hpp"
 #include "pig/model/rssm.hpp"
+#include "pig/model/rssm_sequence.hpp"
 
 namespace pig::model {
 
@@ -69,6 +71,13 @@ struct WorldModelMetrics {
   double cost = 0;     ///< weighted cost NLL
   double cont = 0;
   double post_entropy = 0;  ///< mean posterior entropy (nats, summed over groups)
+  // Privileged world models only (model/privileged_world_model.hpp); 0 where a method has no such term.
+  double align = 0;               ///< the balanced, free-bit-clipped align term
+  double align_kl = 0;            ///< raw KL[oracle‖post^-]
+  double priv_kl = 0;             ///< raw KL[post^+‖prior^+]
+  double priv_kl_loss = 0;        ///< the privileged model's balanced KL term
+  double priv_decoder = 0;        ///< Dec^+(f^+) → i, symlog MSE
+  double naive_priv_decoder = 0;  ///< Dec^-_vec → i, symlog MSE
 };
 
 template <class Cfg, template <class, int> class CodecT>
@@ -115,6 +124,9 @@ struct WorldModel {
   using Params = SetT<false>;
   using Grads = SetT<true>;
 
+  using Seq = RssmSequence<R, B, T>;
+  static constexpr int HF = F;  ///< feature read by heads and critics: f = [h; z]
+
   /// The training batch in model layout plus every activation of forward.
   struct Work {
     using Scalar = S;
@@ -128,35 +140,19 @@ struct WorldModel {
     // Forward.
     typename Codec::template EncWork<BT> enc;
     Tensor<S, E, BT> embed;
-    typename R::InitCache init;
-    std::array<Tensor<S, D, B>, T> hprev;  // h fed to step t (after resets)
-    Tensor<S, SK, B> zprev;                // scratch: z fed to the current step
-    std::array<typename R::template ImgCache<B>, T> img;
-    std::array<typename R::template ObsCache<B>, T> post;
-    Tensor<S, SK, BT> sample;  // one-hot draws
-    Tensor<S, SK, BT> p0;      // mixed probabilities at the draw (for frozen mode)
-    Tensor<S, SK, B> pcur;     // scratch
-    Tensor<S, SK, BT> post0;   // posterior logits at the draw (frozen mode: the rep term's constant side)
-    Tensor<S, SK, BT> prior0;  // prior logits at the draw (frozen mode: the dyn term's constant side)
-    Tensor<S, 1, B> kl_a, kl_b;  // scratch
-    Tensor<S, F, BT> feat;     // f_t = [h_t; z_t]
+    typename Seq::Work seq;       // the unrolled RSSM; seq.feat holds f_t
     typename RewardHead::template Cache<BT> rew_c, cost_c;
     typename ContHead::template Cache<BT> cont_c;
     Tensor<S, Bins, BT> rew_logits, cost_logits;
     Tensor<S, 1, BT> cont_logit;
     typename Codec::template DecWork<BT> dec;
-    Tensor<S, 1, BT> l_kl, l_klloss, l_dec, l_rew, l_cost, l_cont, w_cost;
+    Tensor<S, 1, BT> l_dec, l_rew, l_cost, l_cont, w_cost;
     // Backward.
-    Tensor<S, F, BT> dfeat;
     Tensor<S, E, BT> dembed;
     Tensor<S, Bins, BT> dlogits;
     Tensor<S, 1, BT> dcont;
     typename RewardHead::template Workspace<BT> head_w;
     typename ContHead::template Workspace<BT> cont_w;
-    typename R::template Work<B> rw;
-    Tensor<S, D, B> dh, carry_h;
-    Tensor<S, SK, B> dz, carry_z, dpost, dprior;
-    Tensor<S, D, 1> dh0;
 
     bool frozen = false;  ///< reuse stored draws (finite-difference tests)
 
@@ -170,19 +166,7 @@ struct WorldModel {
       f("first", first);
       f("enc", enc);
       f("embed", embed);
-      f("init", init);
-      f("hprev", hprev);
-      f("zprev", zprev);
-      f("img", img);
-      f("post", post);
-      f("sample", sample);
-      f("p0", p0);
-      f("pcur", pcur);
-      f("post0", post0);
-      f("prior0", prior0);
-      f("kl_a", kl_a);
-      f("kl_b", kl_b);
-      f("feat", feat);
+      f("seq", seq);
       f("rew_c", rew_c);
       f("cost_c", cost_c);
       f("cont_c", cont_c);
@@ -190,27 +174,16 @@ struct WorldModel {
       f("cost_logits", cost_logits);
       f("cont_logit", cont_logit);
       f("dec", dec);
-      f("l_kl", l_kl);
-      f("l_klloss", l_klloss);
       f("l_dec", l_dec);
       f("l_rew", l_rew);
       f("l_cost", l_cost);
       f("l_cont", l_cont);
       f("w_cost", w_cost);
-      f("dfeat", dfeat);
       f("dembed", dembed);
       f("dlogits", dlogits);
       f("dcont", dcont);
       f("head_w", head_w);
       f("cont_w", cont_w);
-      f("rw", rw);
-      f("dh", dh);
-      f("carry_h", carry_h);
-      f("dz", dz);
-      f("carry_z", carry_z);
-      f("dpost", dpost);
-      f("dprior", dprior);
-      f("dh0", dh0);
     }
   };
 
@@ -219,6 +192,9 @@ struct WorldModel {
     warm_up_gemm<S>();
     return std::make_unique<Bound<Work>>();
   }
+
+  /// The posterior features f_t of the last loss() (imagination starts).
+  static const Tensor<S, HF, BT>& features(const Work& w) { return w.seq.feat; }
 
   /// algo.md §2: reward head output zero-initialised (outscale 0, predicts 0),
   /// cost and continue heads outscale 1.
@@ -234,92 +210,23 @@ struct WorldModel {
   /// uses a_{t−1} (the previous record's action), zero where is_first.
   template <class RB>
   static void load(const RB& rb, Work& w) {
-    static_assert(RB::batch == B && RB::length == T, "WorldModel::load: the replay batch must be B x T.");
     Codec::load(rb, w.obs);
-    for (int t = 0; t < T; ++t)
-      for (int b = 0; b < B; ++b) {
-        const int j = t * B + b;
-        const bool first = rb.is_first[static_cast<std::size_t>(j)] != 0;
-        for (int k = 0; k < A; ++k)
-          w.act_prev(k, j) = (t == 0 || first) ? S(0) : S(rb.action[static_cast<std::size_t>((j - B) * A + k)]);
-        w.reward(0, j) = S(rb.reward[static_cast<std::size_t>(j)]);
-        w.cost(0, j) = S(rb.cost[static_cast<std::size_t>(j)]);
-        w.cont(0, j) = rb.is_terminal[static_cast<std::size_t>(j)] ? S(0) : S(1);
-        w.first(0, j) = (t == 0 || first) ? S(1) : S(0);
-      }
+    load_common(rb, w);
   }
 
   /// Forward pass and loss over the batch already in w (see load()).
   static WorldModelMetrics loss(const Params& p, const LossConfig& cfg, Rng& rng, Work& w) {
     Codec::encode(p.codec, w.obs.map(), w.embed.map(), w.enc);
-    R::initial(p.rssm, w.init);
-    const auto h0 = w.init.h0.map();
-    const auto z0 = w.init.z0.map();
-    double entropy_sum = 0;
-    for (int t = 0; t < T; ++t) {
-      auto hp = w.hprev[t].map();
-      auto zp = w.zprev.map();
-      if (t == 0) {
-        hp.colwise() = h0.col(0);
-        zp.colwise() = z0.col(0);
-      } else {
-        hp = w.img[t - 1].h.map();
-        zp = w.feat.map().template middleCols<B>((t - 1) * B).template bottomRows<SK>();
-        for (int b = 0; b < B; ++b)
-          if (w.first(0, t * B + b) != S(0)) {
-            hp.col(b) = h0.col(0);
-            zp.col(b) = z0.col(0);
-          }
-      }
-      auto& ic = w.img[t];
-      auto& oc = w.post[t];
-      R::img_step(p.rssm, hp, zp, w.act_prev.map().template middleCols<B>(t * B), ic);
-      R::posterior(p.rssm, ic.h.map(), w.embed.map().template middleCols<B>(t * B), oc);
-      auto s = w.sample.map().template middleCols<B>(t * B);
-      auto p0 = w.p0.map().template middleCols<B>(t * B);
-      auto ft = w.feat.map().template middleCols<B>(t * B);
-      ft.template topRows<D>() = ic.h.map();
-      if (!w.frozen) {
-        Dist::sample(oc.post.map(), rng, s);
-        Dist::probs(oc.post.map(), p0);
-        ft.template bottomRows<SK>() = s;
-      } else {
-        Dist::probs(oc.post.map(), w.pcur.map());
-        ft.template bottomRows<SK>() = s + w.pcur.map() - p0;
-      }
-      auto post0 = w.post0.map().template middleCols<B>(t * B);
-      auto prior0 = w.prior0.map().template middleCols<B>(t * B);
-      if (!w.frozen) {
-        post0 = oc.post.map();
-        prior0 = ic.prior.map();
-        Dist::balanced_kl(cfg.kl, oc.post.map(), ic.prior.map(), w.l_klloss.map().template middleCols<B>(t * B),
-                          w.l_kl.map().template middleCols<B>(t * B));
-        Dist::entropy(oc.post.map(), w.kl_b.map());
-        entropy_sum += w.kl_b.map().template cast<double>().sum();
-      } else {
-        Dist::kl(post0, ic.prior.map(), w.kl_a.map());
-        Dist::kl(oc.post.map(), prior0, w.kl_b.map());
-        auto loss_t = w.l_klloss.map().template middleCols<B>(t * B);
-        for (int b = 0; b < B; ++b)
-          loss_t(0, b) = cfg.kl.dyn_scale * std::max(cfg.kl.free, w.kl_a(0, b)) +
-                         cfg.kl.rep_scale * std::max(cfg.kl.free, w.kl_b(0, b));
-        Dist::kl(oc.post.map(), ic.prior.map(), w.l_kl.map().template middleCols<B>(t * B));
-      }
-    }
-    RewardHead::forward(p.reward, w.feat.map(), w.rew_logits.map(), w.rew_c);
-    Two::loss(w.rew_logits.map(), w.reward.map(), w.l_rew.map());
-    RewardHead::forward(p.cost, w.feat.map(), w.cost_logits.map(), w.cost_c);
-    Two::loss(w.cost_logits.map(), w.cost.map(), w.l_cost.map());
-    for (int j = 0; j < BT; ++j) w.w_cost(0, j) = w.cost(0, j) >= S(1) ? cfg.cost_weight : S(1);
-    w.l_cost.map().array() *= w.w_cost.map().array();
-    ContHead::forward(p.cont, w.feat.map(), w.cont_logit.map(), w.cont_c);
-    Bernoulli<S>::loss(w.cont_logit.map(), w.cont.map(), w.l_cont.map());
-    Codec::decode_loss(p.codec, w.feat.map(), w.obs.map(), w.l_dec.map(), w.dec);
+    const double entropy_sum =
+        Seq::forward(p.rssm, cfg.kl, w.embed.map(), w.act_prev.map(), w.first.map(), rng, w.frozen, w.seq);
+    const auto feat = w.seq.feat.map();
+    heads_loss<RewardHead, ContHead>(p, cfg, feat, w);
+    Codec::decode_loss(p.codec, feat, w.obs.map(), w.l_dec.map(), w.dec);
 
     WorldModelMetrics m;
     const double n = BT;
-    m.kl = w.l_kl.map().template cast<double>().sum() / n;
-    m.kl_loss = w.l_klloss.map().template cast<double>().sum() / n;
+    m.kl = w.seq.l_kl.map().template cast<double>().sum() / n;
+    m.kl_loss = w.seq.l_klloss.map().template cast<double>().sum() / n;
     m.decoder = w.l_dec.map().template cast<double>().sum() / n;
     m.reward = w.l_rew.map().template cast<double>().sum() / n;
     m.cost = w.l_cost.map().template cast<double>().sum() / n;
@@ -334,59 +241,82 @@ struct WorldModel {
   static void backward(const Params& p, const LossConfig& cfg, Work& w, Grads& g) {
     const S inv = S(1) / S(BT);
     using RowBT = Eigen::Matrix<S, 1, BT>;
-    w.dfeat.map().setZero();
-    // Heads and decoder: one GEMM-sized backward each over all B·T features.
+    const auto feat = w.seq.feat.map();
+    w.seq.dfeat.map().setZero();
+    heads_backward<RewardHead, ContHead>(p, cfg, feat, w, w.seq.dfeat.map(), g);
+    Codec::decode_backward(p.codec, feat, w.obs.map(), w.dec, RowBT::Constant(inv * cfg.decoder_scale),
+                           w.seq.dfeat.map(), g.codec);
+    w.seq.dpost_extra.map().setZero();
+    w.dembed.map().setZero();
+    Seq::backward(p.rssm, cfg.kl, inv, w.first.map(), w.seq, w.dembed.map(), g.rssm);
+    Codec::encode_backward(p.codec, w.obs.map(), w.enc, w.embed.map(), w.dembed.map(), g.codec);
+  }
+
+  // Imagination interface (agent/actor_critic.hpp): one RSSM rolls its prior.
+  template <int N>
+  using ImagCache = typename Imagine<R, N>::Cache;
+  template <int N>
+  using ImagWork = typename Imagine<R, N>::Work;
+  template <int N, class FK, class AK, class FN>
+  static void imag_step(const Params& p, const Eigen::MatrixBase<FK>& fk, const Eigen::MatrixBase<AK>& a,
+                        ImagCache<N>& c, const Eigen::MatrixBase<FN>& fn, Rng& rng, bool frozen, ImagWork<N>& w) {
+    Imagine<R, N>::step(p.rssm, fk, a, c, fn, rng, frozen, w);
+  }
+  template <int N, class FK, class DFN, class DFK, class DA>
+  static void imag_step_backward(const Params& p, const ImagCache<N>& c, ImagWork<N>& w,
+                                 const Eigen::MatrixBase<FK>& fk, const Eigen::MatrixBase<DFN>& dfn,
+                                 const Eigen::MatrixBase<DFK>& dfk, const Eigen::MatrixBase<DA>& da) {
+    Imagine<R, N>::step_backward(p.rssm, c, w, fk, dfn, dfk, da);
+  }
+
+  // Shared with the privileged world models (model/privileged_world_model.hpp).
+
+  template <class RB, class W>
+  static void load_common(const RB& rb, W& w) {
+    static_assert(RB::batch == B && RB::length == T, "WorldModel::load: the replay batch must be B x T.");
+    for (int t = 0; t < T; ++t)
+      for (int b = 0; b < B; ++b) {
+        const int j = t * B + b;
+        const bool first = rb.is_first[static_cast<std::size_t>(j)] != 0;
+        for (int k = 0; k < A; ++k)
+          w.act_prev(k, j) = (t == 0 || first) ? S(0) : S(rb.action[static_cast<std::size_t>((j - B) * A + k)]);
+        w.reward(0, j) = S(rb.reward[static_cast<std::size_t>(j)]);
+        w.cost(0, j) = S(rb.cost[static_cast<std::size_t>(j)]);
+        w.cont(0, j) = rb.is_terminal[static_cast<std::size_t>(j)] ? S(0) : S(1);
+        w.first(0, j) = (t == 0 || first) ? S(1) : S(0);
+      }
+  }
+
+  /// Reward, cost and continue losses on features `feat` (In x BT) (heads of
+  /// any input width: SafeDreamer's f, PIGDreamer's f^±).
+  template <class RH, class CH, class P, class FF, class W>
+  static void heads_loss(const P& p, const LossConfig& cfg, const Eigen::MatrixBase<FF>& feat, W& w) {
+    RH::forward(p.reward, feat, w.rew_logits.map(), w.rew_c);
+    Two::loss(w.rew_logits.map(), w.reward.map(), w.l_rew.map());
+    RH::forward(p.cost, feat, w.cost_logits.map(), w.cost_c);
+    Two::loss(w.cost_logits.map(), w.cost.map(), w.l_cost.map());
+    for (int j = 0; j < BT; ++j) w.w_cost(0, j) = w.cost(0, j) >= S(1) ? cfg.cost_weight : S(1);
+    w.l_cost.map().array() *= w.w_cost.map().array();
+    CH::forward(p.cont, feat, w.cont_logit.map(), w.cont_c);
+    Bernoulli<S>::loss(w.cont_logit.map(), w.cont.map(), w.l_cont.map());
+  }
+  template <class RH, class CH, class P, class FF, class W, class DF, class G>
+  static void heads_backward(const P& p, const LossConfig& cfg, const Eigen::MatrixBase<FF>& feat, W& w,
+                             const Eigen::MatrixBase<DF>& dfeat, G& g) {
+    const S inv = S(1) / S(BT);
+    using RowBT = Eigen::Matrix<S, 1, BT>;
     w.dlogits.map().setZero();
     Two::loss_backward(w.rew_logits.map(), w.reward.map(), RowBT::Constant(inv * cfg.reward_scale),
                        w.dlogits.map());
-    RewardHead::backward(p.reward, w.rew_c, w.head_w, w.feat.map(), w.rew_logits.map(), w.dlogits.map(),
-                         w.dfeat.map(), g.reward);
+    RH::backward(p.reward, w.rew_c, w.head_w, feat, w.rew_logits.map(), w.dlogits.map(), dfeat, g.reward);
     w.dlogits.map().setZero();
     Two::loss_backward(w.cost_logits.map(), w.cost.map(), (w.w_cost.map() * (inv * cfg.cost_scale)).eval(),
                        w.dlogits.map());
-    RewardHead::backward(p.cost, w.cost_c, w.head_w, w.feat.map(), w.cost_logits.map(), w.dlogits.map(),
-                         w.dfeat.map(), g.cost);
+    RH::backward(p.cost, w.cost_c, w.head_w, feat, w.cost_logits.map(), w.dlogits.map(), dfeat, g.cost);
     w.dcont.map().setZero();
     Bernoulli<S>::loss_backward(w.cont_logit.map(), w.cont.map(), RowBT::Constant(inv * cfg.cont_scale),
                                 w.dcont.map());
-    ContHead::backward(p.cont, w.cont_c, w.cont_w, w.feat.map(), w.cont_logit.map(), w.dcont.map(), w.dfeat.map(),
-                       g.cont);
-    Codec::decode_backward(p.codec, w.feat.map(), w.obs.map(), w.dec, RowBT::Constant(inv * cfg.decoder_scale),
-                           w.dfeat.map(), g.codec);
-    // Reverse sweep over time.
-    w.dembed.map().setZero();
-    w.carry_h.map().setZero();
-    w.carry_z.map().setZero();
-    w.dh0.map().setZero();
-    using RowB = Eigen::Matrix<S, 1, B>;
-    for (int t = T - 1; t >= 0; --t) {
-      auto& ic = w.img[t];
-      auto& oc = w.post[t];
-      const auto dft = w.dfeat.map().template middleCols<B>(t * B);
-      w.dh.map() = dft.template topRows<D>() + w.carry_h.map();
-      w.dz.map() = dft.template bottomRows<SK>() + w.carry_z.map();
-      w.dpost.map().setZero();
-      Dist::sample_backward(oc.post.map(), w.dz.map(), w.dpost.map());
-      w.dprior.map().setZero();
-      Dist::balanced_kl_backward(cfg.kl, oc.post.map(), ic.prior.map(), RowB::Constant(inv), w.dpost.map(),
-                                 w.dprior.map());
-      R::posterior_backward(p.rssm, oc, w.rw, w.dpost.map(), w.dh.map(),
-                            w.dembed.map().template middleCols<B>(t * B), g.rssm);
-      w.carry_h.map().setZero();
-      w.carry_z.map().setZero();
-      R::img_step_backward(p.rssm, ic, w.rw, w.hprev[t].map(), w.dh.map(), w.dprior.map(), w.carry_h.map(),
-                           w.carry_z.map(), nn::skip, g.rssm);
-      // Columns that started from the initial state: h_{t−1} was h0 (gradient
-      // into w), z_{t−1} was its mode (no gradient); nothing flows further back.
-      for (int b = 0; b < B; ++b)
-        if (w.first(0, t * B + b) != S(0)) {
-          w.dh0.map().col(0) += w.carry_h.map().col(b);
-          w.carry_h.map().col(b).setZero();
-          w.carry_z.map().col(b).setZero();
-        }
-    }
-    R::initial_backward(w.init, w.dh0.map(), g.rssm);
-    Codec::encode_backward(p.codec, w.obs.map(), w.enc, w.embed.map(), w.dembed.map(), g.codec);
+    CH::backward(p.cont, w.cont_c, w.cont_w, feat, w.cont_logit.map(), w.dcont.map(), dfeat, g.cont);
   }
 };
 
