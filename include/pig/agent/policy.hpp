@@ -81,12 +81,19 @@ class Policy {
   /// `sample`: draw from the Normal (training, SafeDreamer eval) or take its mode.
   void act(const typename WM::Params& wm, const typename Actor::Params& actor, const bool* is_first, Rng& rng,
            bool sample, float* actions) {
+    act(wm.codec.enc, wm.rssm, actor, is_first, rng, sample, actions);
+  }
+
+  /// The same step from the deployed parts alone: the encoder's parameters,
+  /// the (naive) RSSM and the actor (deploy/controller.hpp).
+  void act(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
+           const typename Actor::Params& actor, const bool* is_first, Rng& rng, bool sample, float* actions) {
     Work& w = work_->set;
     PIG_CHECK(w.obs.map().allFinite(), "Policy::act: the observation holds NaN or Inf");
     bool any_first = false;
     for (int c = 0; c < W; ++c) any_first = any_first || is_first[c];
     if (any_first) {
-      R::initial(wm.rssm, w.init);
+      R::initial(rssm, w.init);
       for (int c = 0; c < W; ++c)
         if (is_first[c]) {
           w.h.map().col(c) = w.init.h0.map().col(0);
@@ -94,9 +101,9 @@ class Policy {
           w.a_prev.map().col(c).setZero();
         }
     }
-    Codec::encode(wm.codec, w.obs.map(), w.embed.map(), w.enc);
-    R::img_step(wm.rssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
-    R::posterior(wm.rssm, w.img.h.map(), w.embed.map(), w.post);
+    Codec::encode_enc(enc, w.obs.map(), w.embed.map(), w.enc);
+    R::img_step(rssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
+    R::posterior(rssm, w.img.h.map(), w.embed.map(), w.post);
     if (sample)
       R::Dist::sample(w.post.post.map(), rng, w.z.map());
     else

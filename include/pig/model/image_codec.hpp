@@ -85,7 +85,13 @@ struct ImageCodec {
 
   template <class X, class Y, int W>
   static void encode(const Params& p, const Eigen::MatrixBase<X>& obs, const Eigen::MatrixBase<Y>& e, EncWork<W>& w) {
-    Enc::forward(p.enc, obs, e, w.ws);
+    encode_enc(p.enc, obs, e, w);
+  }
+  /// encode() from the encoder's parameters alone (the deployed controller has no decoder).
+  template <class X, class Y, int W>
+  static void encode_enc(const typename Enc::Params& pe, const Eigen::MatrixBase<X>& obs, const Eigen::MatrixBase<Y>& e,
+                         EncWork<W>& w) {
+    Enc::forward(pe, obs, e, w.ws);
   }
   template <class X, class Y, class DE, class G, int W>
   static void encode_backward(const Params& p, const Eigen::MatrixBase<X>& obs, EncWork<W>& w,

@@ -92,8 +92,14 @@ struct VectorCodec {
   /// is the same matrix.
   template <class X, class Y, int W>
   static void encode(const Params& p, const Eigen::MatrixBase<X>& obs, const Eigen::MatrixBase<Y>& e, EncWork<W>& w) {
+    encode_enc(p.enc, obs, e, w);
+  }
+  /// encode() from the encoder's parameters alone (the deployed controller has no decoder).
+  template <class X, class Y, int W>
+  static void encode_enc(const typename Enc::Params& pe, const Eigen::MatrixBase<X>& obs, const Eigen::MatrixBase<Y>& e,
+                         EncWork<W>& w) {
     w.x.map() = obs.unaryExpr([](S v) { return symlog(v); });
-    Enc::forward(p.enc, w.x.map(), e, w.c);
+    Enc::forward(pe, w.x.map(), e, w.c);
   }
   /// Accumulates encoder parameter gradients from de; the observation is a constant.
   template <class X, class Y, class DE, class G, int W>

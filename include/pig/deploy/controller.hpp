@@ -1,0 +1,174 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// Controller: the deployed half of a trained agent, on its own. It holds
+/// only what runs at deployment (issue "deployed controller", algo.md §7):
+/// the observation encoder Enc^-, the naive RSSM (prior step + posterior) and
+/// the actor, and maps one camera frame to one action per call, keeping its
+/// recurrent state (h, z, a_prev) between calls:
+///
+///     e = Enc^-(o);  h' = img_step(h, z, a_prev);  z' = mode | sample of post(h', e)
+///     a = mode | sample of π(·|[h'; z']);  a_env = clip(a, −1, 1)
+///
+/// It needs pig::pig only (Eigen; no Box2D, no libpng): an embedded target
+/// links nothing else. Construction allocates (parameters, workspace, GEMM
+/// scratch); step() allocates nothing.
+///
+/// Files: `pig export` writes them (tools/export.cpp) in the checked
+/// checkpoint format (io/checkpoint.hpp) with one section "controller" holding
+/// the tensors enc.*, rssm.*, actor.* and one "controller.info" blob with the
+/// sizes. load() validates magic, version, length, checksum and every tensor
+/// shape before it touches anything, so a file for another preset, another
+/// observation kind or a training checkpoint is refused with a message naming
+/// the first difference, and the controller keeps its previous parameters.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "pig/agent/policy.hpp"
+#include "pig/core/error.hpp"
+#include "pig/core/rng.hpp"
+#include "pig/core/tensor_set.hpp"
+#include "pig/io/checkpoint.hpp"
+#include "pig/model/heads.hpp"
+#include "pig/model/image_codec.hpp"
+#include "pig/model/world_model.hpp"
+
+namespace pig::deploy {
+
+/// How the controller picks actions. Mode (default) is deterministic; sample
+/// draws from the posterior and the actor's Normal with a seeded RNG, as the
+/// training-time policy does.
+struct ControllerOptions {
+  bool sample = false;
+  std::uint64_t seed = 0;
+};
+
+template <class Cfg, template <class, int> class CodecT = model::ImageCodec>
+class Controller {
+ public:
+  using S = typename Cfg::Scalar;
+  using WM = model::WorldModel<Cfg, CodecT>;  // only its naive types: Codec, R, sizes
+  using Codec = typename WM::Codec;
+  using R = typename WM::R;
+  static constexpr int F = WM::F, A = WM::A, Obs = WM::Obs;
+  /// The actor of agent/actor_critic.hpp (mean and std pre-activations on f^-).
+  using Actor = model::Head<S, F, 2 * A, Cfg::units, Cfg::head_layers>;
+  using Pol = agent::Policy<WM, Actor, 1>;
+
+  struct Params {
+    using Scalar = S;
+    typename Codec::Enc::Params enc;
+    typename R::Params rssm;
+    typename Actor::Params actor;
+    template <class Fn>
+    void each(Fn&& f) {
+      f("enc", enc);
+      f("rssm", rssm);
+      f("actor", actor);
+    }
+  };
+
+  /// The sizes a file records (a readable check beside the tensor shapes).
+  struct Info {
+    std::int32_t obs = Obs, action = A, deter = Cfg::deter, stoch = Cfg::stoch, classes = Cfg::classes,
+                 units = Cfg::units;
+  };
+
+  explicit Controller(ControllerOptions opt = {})
+      : opt_(opt), rng_(opt.seed), params_(std::make_unique<Bound<Params>>()), policy_(std::make_unique<Pol>()) {}
+
+  /// Loads `path` (see the file comment); throws pig::Error naming the path
+  /// and what is wrong, leaving the controller unchanged.
+  explicit Controller(const std::string& path, ControllerOptions opt = {}) : Controller(opt) { load(path); }
+
+  void load(const std::string& path) {
+    Info info;
+    Checkpoint ck;
+    ck.add("controller", *params_).add_value("controller.info", info);
+    ck.load(path);
+    loaded_ = true;
+    reset();
+  }
+
+  /// Writes a controller file from the deployed parts of a trained agent
+  /// (atomically: a failed write leaves an existing file intact).
+  template <class EncP, class RssmP, class ActorP>
+  static void save(const std::string& path, EncP& enc, RssmP& rssm, ActorP& actor) {
+    auto dst = std::make_unique<Bound<Params>>();
+    copy_set(dst->set.enc, enc);
+    copy_set(dst->set.rssm, rssm);
+    copy_set(dst->set.actor, actor);
+    Info info;
+    Checkpoint ck;
+    ck.add("controller", *dst).add_value("controller.info", info);
+    ck.save(path);
+  }
+
+  /// Starts a new episode: the next step() begins from the learned initial state.
+  void reset() {
+    first_ = true;
+    rng_ = Rng(opt_.seed);
+  }
+
+  /// One control step from a camera frame: Obs bytes, HWC, as the camera
+  /// renders it. Returns the A actions in [−1, 1] (valid until the next call).
+  const float* step(const std::uint8_t* frame) {
+    auto o = policy_->obs();
+    const S inv = S(1) / S(255);
+    for (int i = 0; i < Obs; ++i) o(i, 0) = S(frame[i]) * inv;
+    return act();
+  }
+  /// One control step from an already preprocessed observation (Obs floats;
+  /// a sensor vector for lidar-trained controllers). NaN or Inf is refused.
+  const float* step(const float* obs) {
+    auto o = policy_->obs();
+    for (int i = 0; i < Obs; ++i) o(i, 0) = S(obs[i]);
+    return act();
+  }
+
+  const Params& params() const { return params_->set; }
+  Params& params() { return params_->set; }
+  const typename Pol::Work& state() const { return policy_->work(); }
+
+ private:
+  const float* act() {
+    PIG_CHECK(loaded_, "Controller::step: no controller file loaded");
+    const bool first[1] = {first_};
+    policy_->act(params_->set.enc, params_->set.rssm, params_->set.actor, first, rng_, opt_.sample, action_);
+    first_ = false;
+    return action_;
+  }
+
+  /// Copies a tensor set into another of the same layout, checking names and shapes.
+  template <class Dst, class Src>
+  static void copy_set(Dst& dst, Src& src) {
+    std::vector<std::pair<std::string, const S*>> from;
+    std::vector<int> sizes;
+    for_each_tensor(src, [&](const std::string& name, auto& t) {
+      from.emplace_back(name, t.data);
+      sizes.push_back(std::remove_reference_t<decltype(t)>::size);
+    });
+    std::size_t i = 0;
+    for_each_tensor(dst, [&](const std::string& name, auto& t) {
+      constexpr int n = std::remove_reference_t<decltype(t)>::size;
+      PIG_CHECK(i < from.size() && from[i].first == name && sizes[i] == n, "Controller::save: tensor ", name,
+                " does not match the agent's layout");
+      for (int k = 0; k < n; ++k) t.data[k] = from[i].second[k];
+      ++i;
+    });
+    PIG_CHECK(i == from.size(), "Controller::save: the agent's set has more tensors than the controller's");
+  }
+
+  ControllerOptions opt_;
+  Rng rng_;
+  std::unique_ptr<Bound<Params>> params_;
+  std::unique_ptr<Pol> policy_;
+  bool first_ = true;
+  bool loaded_ = false;
+  float action_[A] = {};
+};
+
+}  // namespace pig::deploy
