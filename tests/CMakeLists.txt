@@ -83,23 +83,49 @@ if(PIG_HAVE_ENV AND TARGET test_train)
   target_link_libraries(test_train PRIVATE pig::env)
 endif()
 
-# Smoke tests of the pig CLI's train / eval / plot (tools/train.cpp, eval.cpp, plot.cpp):
-# a tiny lidar run, its evaluation and plot, and the usage errors (exit code 2) and
-# refusals (exit code 1) a user hits first.
+# Smoke tests of the pig CLI (tools/*.cpp): a tiny SafeDreamer lidar run with its
+# evaluation and plot; a tiny PIGDreamer pixel run, its export and the exported
+# controller driving the environment (examples/env_controller_closed_loop); and
+# the usage errors (exit code 2) and refusals (exit code 1) a user hits first.
 if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   set(cli_run ${CMAKE_CURRENT_BINARY_DIR}/data_cli/run)
+  set(cli_pig_run ${CMAKE_CURRENT_BINARY_DIR}/data_cli/pig)
   set(cli_pig $<TARGET_FILE:pig_cli>)
   add_test(NAME "cli: clean" COMMAND ${CMAKE_COMMAND} -E rm -rf ${CMAKE_CURRENT_BINARY_DIR}/data_cli)
   set_tests_properties("cli: clean" PROPERTIES FIXTURES_SETUP pig_cli_clean)
   add_test(NAME "cli: train tiny lidar"
-           COMMAND ${cli_pig} train --preset tiny --obs lidar --steps 1200 --train-ratio 10 --eval-every 600
-                   --eval-episodes 1 --log-every 200 --seed 1 --quiet --out ${cli_run})
+           COMMAND ${cli_pig} train --method safedreamer --preset tiny --obs lidar --steps 1200 --train-ratio 10
+                   --eval-every 600 --eval-episodes 1 --log-every 200 --seed 1 --quiet --out ${cli_run})
   set_tests_properties("cli: train tiny lidar" PROPERTIES FIXTURES_REQUIRED pig_cli_clean FIXTURES_SETUP pig_cli_run
-                       PASS_REGULAR_EXPRESSION "finished at 1200/1200 env steps")
+                       PASS_REGULAR_EXPRESSION "finished at 1200/1200")
   add_test(NAME "cli: eval" COMMAND ${cli_pig} eval --run ${cli_run} --episodes 2 --seed 3)
   set_tests_properties("cli: eval" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "return .* \\+- ")
   add_test(NAME "cli: plot" COMMAND ${cli_pig} plot ${cli_run} --out ${cli_run}/curves.png --cost-limit 2)
   set_tests_properties("cli: plot" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "wrote .*curves.png")
+
+  add_test(NAME "cli: train pigdreamer tiny pixels"
+           COMMAND ${cli_pig} train --method pigdreamer --preset tiny --obs pixels --steps 1200 --train-ratio 10
+                   --eval-every 600 --eval-episodes 1 --log-every 200 --seed 1 --quiet --out ${cli_pig_run})
+  set_tests_properties("cli: train pigdreamer tiny pixels" PROPERTIES FIXTURES_REQUIRED pig_cli_clean
+                       FIXTURES_SETUP pig_cli_pig_run PASS_REGULAR_EXPRESSION "finished at 1200/1200")
+  add_test(NAME "cli: pigdreamer logs its align and privileged terms"
+           COMMAND sh -c "grep '\"kind\": \"train\"' \"$0\" | tail -1 | grep '\"align\": [0-9]' | grep '\"priv_kl\": [0-9]' | grep -q '\"naive_priv_decoder\": [0-9]'"
+                   ${cli_pig_run}/metrics.jsonl)
+  set_tests_properties("cli: pigdreamer logs its align and privileged terms" PROPERTIES FIXTURES_REQUIRED pig_cli_pig_run)
+  add_test(NAME "cli: export" COMMAND ${cli_pig} export --run ${cli_pig_run} --out ${cli_pig_run}/policy.bin)
+  set_tests_properties("cli: export" PROPERTIES FIXTURES_REQUIRED pig_cli_pig_run FIXTURES_SETUP pig_cli_policy
+                       PASS_REGULAR_EXPRESSION "encoder, naive RSSM, actor")
+  if(PIG_BUILD_EXAMPLES)
+    add_test(NAME "cli: exported controller drives the environment"
+             COMMAND $<TARGET_FILE:example_env_controller_closed_loop> ${cli_pig_run}/policy.bin SafetyPointGoal1 1 tiny)
+    set_tests_properties("cli: exported controller drives the environment" PROPERTIES FIXTURES_REQUIRED pig_cli_policy
+                         PASS_REGULAR_EXPRESSION "latency over 250 steps .* p50 [0-9.]+ +p90")
+    add_test(NAME "cli: controller refuses a file of another preset"
+             COMMAND $<TARGET_FILE:example_env_controller_closed_loop> ${cli_pig_run}/policy.bin SafetyPointGoal1 1 small)
+    set_tests_properties("cli: controller refuses a file of another preset" PROPERTIES FIXTURES_REQUIRED pig_cli_policy
+                         WILL_FAIL TRUE)
+  endif()
+
   # Exit code and message: a wrapper shell checks both.
   function(pig_cli_expect name code regex)
     add_test(NAME "cli: ${name}"
@@ -109,13 +135,19 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   endfunction()
   pig_cli_expect("bad flag exits 2" 2 "unknown flag --bogus" train --bogus 1 --out ${cli_run}_x)
   pig_cli_expect("bad number exits 2" 2 "needs an integer" train --steps ten --out ${cli_run}_x)
-  pig_cli_expect("pigdreamer not implemented exits 2" 2 "not implemented yet" train --method pigdreamer --out ${cli_run}_x)
+  pig_cli_expect("scaffolder not implemented exits 2" 2 "not implemented yet" train --method scaffolder --out ${cli_run}_x)
+  pig_cli_expect("unknown method exits 2" 2 "unknown method .bogus" train --method bogus --out ${cli_run}_x)
+  pig_cli_expect("method not compiled for preset exits 2" 2 "not compiled" train --method pig_norep --preset tiny
+                 --out ${cli_run}_x)
   pig_cli_expect("unknown task exits 2" 2 "unknown task" train --task SafetyPointGoal9 --out ${cli_run}_x)
   pig_cli_expect("paper preset not compiled exits 2" 2 "not compiled" train --preset paper --out ${cli_run}_x)
-  pig_cli_expect("other run refused" 1 "different run" train --preset tiny --obs lidar --steps 1200 --seed 2 --quiet
+  pig_cli_expect("other run refused" 1 "different run" train --method safedreamer --preset tiny --obs lidar
+                 --steps 1200 --seed 2 --quiet --out ${cli_run})
+  pig_cli_expect("same run without resume refused" 1 "--resume" train --method safedreamer --preset tiny --obs lidar
+                 --steps 1200 --train-ratio 10 --eval-every 600 --eval-episodes 1 --log-every 200 --seed 1 --quiet
                  --out ${cli_run})
-  pig_cli_expect("same run without resume refused" 1 "--resume" train --preset tiny --obs lidar --steps 1200
-                 --train-ratio 10 --eval-every 600 --eval-episodes 1 --log-every 200 --seed 1 --quiet --out ${cli_run})
   pig_cli_expect("eval without run exits 1" 1 "no config.json" eval --run ${cli_run}_missing)
+  pig_cli_expect("export without run exits 1" 1 "no config.json" export --run ${cli_run}_missing --out ${cli_run}_x.bin)
+  pig_cli_expect("export without --out exits 2" 2 "--out" export --run ${cli_run})
   pig_cli_expect("plot without metrics exits 1" 1 "no metrics.jsonl" plot ${cli_run}_missing --out ${cli_run}_x.png)
 endif()

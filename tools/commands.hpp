@@ -19,7 +19,7 @@ int cmd_render(int argc, char** argv);
 /// Usage text of `pig render`, for `pig help render` and errors.
 const char* render_usage();
 
-/// `pig train`: SafeDreamer training into a run directory (tools/train.cpp).
+/// `pig train`: one method's training into a run directory (tools/train.cpp).
 int cmd_train(int argc, char** argv);
 const char* train_usage();
 /// `pig eval`: episodes with a run's checkpoint (tools/eval.cpp).
@@ -27,6 +27,11 @@ int cmd_eval(int argc, char** argv);
 const char* eval_usage();
 /// Shared with tools/train.cpp, which holds the compiled models: evaluates the run in `dir`.
 int eval_run(const std::string& dir, int episodes, bool has_seed, std::uint64_t seed);
+/// Shared with tools/export.cpp: writes the controller of the run in `dir` to `out`.
+int export_run(const std::string& dir, const std::string& out);
+/// `pig export`: the deployed controller file of a run (tools/export.cpp).
+int cmd_export(int argc, char** argv);
+const char* export_usage();
 /// `pig plot`: return and cost curves via tools/plot.py (tools/plot.cpp).
 int cmd_plot(int argc, char** argv);
 const char* plot_usage();

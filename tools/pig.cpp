@@ -20,8 +20,10 @@ struct Command {
 const Command kCommands[] = {
     {"render", &pig::tools::cmd_render, &pig::tools::render_usage,
      "roll out a policy and write camera and top-down PNG frames"},
-    {"train", &pig::tools::cmd_train, &pig::tools::train_usage, "train SafeDreamer on a task into a run directory"},
+    {"train", &pig::tools::cmd_train, &pig::tools::train_usage, "train PIGDreamer or a baseline on a task into a run directory"},
     {"eval", &pig::tools::cmd_eval, &pig::tools::eval_usage, "evaluate a run's checkpoint over fresh episodes"},
+    {"export", &pig::tools::cmd_export, &pig::tools::export_usage,
+     "write a run's deployed controller (encoder, naive RSSM, actor) to a file"},
     {"plot", &pig::tools::cmd_plot, &pig::tools::plot_usage, "plot return and cost curves of runs (matplotlib)"},
 };
 

@@ -1,16 +1,15 @@
 // SPDX-License-Identifier: MIT
-// pig train: SafeDreamer on one task (pig::train::Trainer, algo.md §10), and the
-// model dispatch `pig eval` shares.
+// pig train: one method (tools/methods.hpp) on one task (pig::train::Trainer,
+// algo.md §10); and the run-directory side of `pig eval` and `pig export`.
 //
 //   DIR/config.json      the run's identity, written first; a reused DIR must match
 //   DIR/metrics.jsonl    "train", "episode" and "eval" lines (tools/plot.py reads them)
 //   DIR/checkpoint.bin   agent + trainer state, every --checkpoint-every steps, at the end and on SIGINT/SIGTERM
 //   DIR/replay.bin       the replay ring, saved with every checkpoint
 //
-// Compiled models (each preset x observation kind is one template instantiation,
-// minutes of compile time on 2 cores, so only these four are built):
-// pixels and lidar on the small and tiny presets, sized for the SafetyPointGoal1
-// record layout.
+// The compiled models live in tools/method_*.cpp (each preset x observation kind
+// is one template instantiation, minutes of compile time on 2 cores), all sized
+// for the SafetyPointGoal1 record layout.
 
 #include <algorithm>
 #include <atomic>
@@ -27,12 +26,15 @@
 
 #include "args.hpp"
 #include "commands.hpp"
-#include "pig/agent/safe_dreamer.hpp"
+#include "methods.hpp"
+#include "run_job.hpp"
 #include "pig/model/config.hpp"
-#include "pig/model/image_codec.hpp"
 #include "pig/train/trainer.hpp"
 
 namespace pig::tools {
+
+std::atomic<bool> g_stop{false};
+extern "C" void pig_on_signal(int) { g_stop.store(true); }
 
 const char* train_usage() {
   return "usage: pig train --out DIR [flags]\n"
@@ -40,7 +42,10 @@ const char* train_usage() {
          "Trains a safe model-based agent on one task and writes DIR/config.json,\n"
          "DIR/metrics.jsonl, DIR/checkpoint.bin and DIR/replay.bin.\n"
          "\n"
-         "  --method M          safedreamer (default; pigdreamer and the privileged baselines are not implemented yet)\n"
+         "  --method M          pigdreamer (default) | safedreamer | informed_dreamer | pig_norep | pig_nli\n"
+         "                      compiled: pigdreamer small|tiny pixels; safedreamer small pixels,\n"
+         "                      small|tiny lidar; informed_dreamer, pig_norep, pig_nli small pixels\n"
+         "                      (scaffolder and distill are not implemented yet)\n"
          "  --task NAME         task (default SafetyPointGoal1; the SafetyPointGoal1 record layout)\n"
          "  --preset P          small (CPU default) | tiny (tests)\n"
          "  --obs O             pixels (64x64 camera on small, 16x16 on tiny) | lidar (default pixels)\n"
@@ -62,8 +67,42 @@ const char* train_usage() {
 
 namespace {
 
-std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int) { g_stop.store(true); }
+/// The method's entry in kMethods; a UsageError naming the known ones otherwise.
+const Method& find_method(const std::string& name) {
+  for (const Method& m : kMethods)
+    if (name == m.name) return m;
+  std::string known;
+  for (const Method& m : kMethods) known += std::string(known.empty() ? "" : ", ") + m.name;
+  for (const char* n : kMethodsNotImplemented)
+    if (name == n) throw UsageError("method '" + name + "' is not implemented yet (implemented: " + known + ")");
+  throw UsageError("unknown method '" + name + "' (known: " + known + ")");
+}
+
+/// Reads DIR/config.json back into a TrainConfig (eval and export).
+train::TrainConfig read_run_config(const std::string& dir) {
+  const std::string path = (std::filesystem::path(dir) / "config.json").string();
+  if (!std::filesystem::exists(path))
+    pig::detail::raise(dir, " has no config.json; is it a pig train run directory?");
+  const auto kv = train::parse_flat_json(train::read_text_file(path));
+  auto get = [&](const char* k) -> std::string {
+    const auto it = kv.find(k);
+    if (it == kv.end()) pig::detail::raise(path, ": missing \"", k, "\"");
+    return it->second;
+  };
+  train::TrainConfig c;
+  c.method = get("method");
+  c.preset = get("preset");
+  c.obs = get("obs");
+  c.task = get("task");
+  c.steps = std::stoll(get("steps"));
+  c.seed = std::stoull(get("seed"));
+  c.prefill = std::stoll(get("prefill"));
+  c.train_ratio = std::stod(get("train_ratio"));
+  c.action_repeat = std::stoi(get("action_repeat"));
+  c.cost_limit = std::stod(get("cost_limit"));
+  c.out = dir;
+  return c;
+}
 
 double parse_double(const Args& a, const std::string& name, double fallback, double lo, double hi) {
   if (!a.has(name)) return fallback;
@@ -76,11 +115,6 @@ double parse_double(const Args& a, const std::string& name, double fallback, dou
   return v;
 }
 
-struct TrainOptions {
-  train::TrainConfig cfg;
-  bool resume = false, quiet = false, help = false;
-};
-
 TrainOptions parse_train(int argc, char** argv) {
   const Args a(argc, argv,
                {"method", "task", "preset", "obs", "steps", "seed", "out", "train-ratio", "prefill", "action-repeat",
@@ -92,9 +126,8 @@ TrainOptions parse_train(int argc, char** argv) {
     return o;
   }
   train::TrainConfig& c = o.cfg;
-  c.method = a.str("method", "safedreamer");
-  if (c.method != "safedreamer")
-    throw UsageError("method '" + c.method + "' is not implemented yet (only safedreamer trains so far)");
+  c.method = a.str("method", "pigdreamer");
+  find_method(c.method);
   c.task = a.str("task", "SafetyPointGoal1");
   c.preset = a.str("preset", "small");
   if (c.preset != "small" && c.preset != "tiny")
@@ -119,128 +152,6 @@ TrainOptions parse_train(int argc, char** argv) {
   return o;
 }
 
-std::string clock_text(double s) {
-  if (!(s >= 0) || s > 1e8) return "--";
-  const long long t = static_cast<long long>(s + 0.5);
-  char buf[32];
-  if (t >= 3600)
-    std::snprintf(buf, sizeof buf, "%lldh%02lldm", t / 3600, (t / 60) % 60);
-  else
-    std::snprintf(buf, sizeof buf, "%lldm%02llds", t / 60, t % 60);
-  return buf;
-}
-
-template <class Agent, class ObsKind>
-int train_with(const TrainOptions& o) {
-  using Tr = train::Trainer<Agent, ObsKind, train::kGoal1Privileged>;
-  const train::TrainConfig& c = o.cfg;
-  Tr tr(c);  // validates the task's layout against the model before DIR is touched
-  train::prepare_run_dir(c, Agent::WM::BT, o.resume);
-  if (o.resume) tr.resume();
-  using Clock = std::chrono::steady_clock;
-  const auto t0 = Clock::now();
-  const std::int64_t start_steps = tr.env_steps();
-  auto last_print = t0 - std::chrono::seconds(10);
-  std::deque<std::pair<Clock::time_point, std::int64_t>> window{{t0, start_steps}};
-  bool in_prefill = true;
-  const bool live = !o.quiet;
-  std::fprintf(stderr, "pig train: %s on %s, preset %s, obs %s, %lld env steps, seed %llu -> %s%s\n", c.method.c_str(),
-               c.task.c_str(), c.preset.c_str(), c.obs.c_str(), static_cast<long long>(c.steps),
-               static_cast<unsigned long long>(c.seed), c.out.c_str(),
-               o.resume ? (" (resumed at " + std::to_string(start_steps) + ")").c_str() : "");
-  tr.on_progress = [&](const train::Progress& p) {
-    if (!live) return;
-    const auto now = Clock::now();
-    if (now - last_print < std::chrono::milliseconds(500) && p.env_steps < p.total_steps) return;
-    last_print = now;
-    // Rate over the last ~30 s of the current phase: the prefill runs thousands
-    // of times faster than training, so the run's average would promise far too
-    // early an end.
-    if (p.prefilling != in_prefill) {
-      in_prefill = p.prefilling;
-      window.clear();
-    }
-    window.push_back({now, p.env_steps});
-    while (window.size() > 2 && now - window.front().first > std::chrono::seconds(30)) window.pop_front();
-    const double span = std::chrono::duration<double>(now - window.front().first).count();
-    const double rate = span > 0 ? double(p.env_steps - window.front().second) / span : 0;  // 0 until two samples
-    const double eta = rate > 0 ? double(p.total_steps - p.env_steps) / rate : -1;
-    char ep[96] = "no episode yet";
-    if (p.has_episode) std::snprintf(ep, sizeof ep, "last ep return %.2f cost %.0f", p.last_return, p.last_cost);
-    std::fprintf(stderr, "\r  %lld/%lld env steps %5.1f%%  %.1f steps/s  ETA %s  %s%lld updates  %s  lambda %.3g   ",
-                 static_cast<long long>(p.env_steps), static_cast<long long>(p.total_steps),
-                 100.0 * double(p.env_steps) / double(p.total_steps), rate, clock_text(eta).c_str(),
-                 p.prefilling ? "prefill  " : "", static_cast<long long>(p.updates), ep, p.lambda);
-    std::fflush(stderr);
-  };
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
-  const train::RunEnd end = tr.run(&g_stop);
-  std::signal(SIGINT, SIG_DFL);
-  std::signal(SIGTERM, SIG_DFL);
-  const double el = std::chrono::duration<double>(Clock::now() - t0).count();
-  if (live) std::fputc('\n', stderr);
-  const train::Progress p = tr.progress();
-  std::printf("pig train: %s at %lld/%lld env steps after %s (%.1f env steps/s, %lld updates, %.2f updates/s)\n",
-              end == train::RunEnd::Stopped ? "stopped by signal, checkpoint saved" : "finished",
-              static_cast<long long>(p.env_steps), static_cast<long long>(p.total_steps), clock_text(el).c_str(),
-              el > 0 ? double(p.env_steps - start_steps) / el : 0.0, static_cast<long long>(p.updates),
-              el > 0 ? double(p.updates) / el : 0.0);
-  if (p.has_episode) std::printf("  last episode: return %.3f, cost %.1f\n", p.last_return, p.last_cost);
-  const train::EvalResult& ev = tr.last_eval();
-  if (ev.episodes > 0)
-    std::printf("  last eval (%d episodes): return %.3f +- %.3f, cost %.2f +- %.2f\n", ev.episodes, ev.return_mean,
-                ev.return_std, ev.cost_mean, ev.cost_std);
-  if (tr.non_finite() > 0) {
-    std::printf("  warning: %llu metric values were NaN or Inf (written as null)\n",
-                static_cast<unsigned long long>(tr.non_finite()));
-    return kExitFailure;
-  }
-  if (end == train::RunEnd::Stopped) std::printf("  continue with the same flags and --resume\n");
-  return kExitOk;
-}
-
-template <class Agent, class ObsKind>
-int eval_with(const train::TrainConfig& c, int episodes, bool has_seed, std::uint64_t seed) {
-  using Tr = train::Trainer<Agent, ObsKind, train::kGoal1Privileged>;
-  train::TrainConfig e = c;
-  e.replay_capacity = std::max<std::int64_t>(c.prefill, Agent::WM::B * Agent::WM::T);  // eval stores nothing
-  const std::string dir = e.out;
-  e.out.clear();  // writes nothing into the run
-  Tr tr(e);
-  tr.load_agent((std::filesystem::path(dir) / "checkpoint.bin").string());
-  if (has_seed) tr.seed_eval(seed);
-  const auto t0 = std::chrono::steady_clock::now();
-  const train::EvalResult r = tr.evaluate(episodes);
-  const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("pig eval: %s (%s, %s %s, %d episodes, %.1f s)\n", dir.c_str(), c.task.c_str(), c.preset.c_str(),
-              c.obs.c_str(), r.episodes, el);
-  std::printf("  return %.3f +- %.3f\n  cost   %.3f +- %.3f\n  (mean +- std over episodes; cost limit %g)\n",
-              r.return_mean, r.return_std, r.cost_mean, r.cost_std, c.cost_limit);
-  return kExitOk;
-}
-
-template <class T>
-struct Tag {
-  using type = T;
-};
-
-/// The four compiled models; `v` calls train_with or eval_with on one of them.
-template <class Visit>
-int dispatch(const std::string& preset, const std::string& obs, Visit&& v) {
-  using model::Small;
-  using model::Tiny;
-  if (preset == "small" && obs == "pixels")
-    return v(Tag<agent::SafeDreamer<Small, model::ImageCodec>>{}, Tag<train::PixelObs<Small::image>>{});
-  if (preset == "tiny" && obs == "pixels")
-    return v(Tag<agent::SafeDreamer<Tiny, model::ImageCodec>>{}, Tag<train::PixelObs<Tiny::image>>{});
-  if (preset == "small" && obs == "lidar")
-    return v(Tag<agent::SafeDreamer<Small, train::Goal1Lidar>>{}, Tag<train::VectorObs<train::kGoal1Sensors>>{});
-  if (preset == "tiny" && obs == "lidar")
-    return v(Tag<agent::SafeDreamer<Tiny, train::Goal1Lidar>>{}, Tag<train::VectorObs<train::kGoal1Sensors>>{});
-  throw UsageError("preset '" + preset + "' with obs '" + obs + "' is not compiled into this binary");
-}
-
 }  // namespace
 
 int cmd_train(int argc, char** argv) {
@@ -260,9 +171,13 @@ int cmd_train(int argc, char** argv) {
     return kExitOk;
   }
   try {
-    return dispatch(o.cfg.preset, o.cfg.obs, [&](auto agent_tag, auto obs_tag) {
-      return train_with<typename decltype(agent_tag)::type, typename decltype(obs_tag)::type>(o);
-    });
+    Job job;
+    job.kind = Job::Train;
+    job.train = o;
+    return find_method(o.cfg.method).run(job);
+  } catch (const NotCompiled& err) {
+    std::fprintf(stderr, "pig train: %s\n", err.what());
+    return kExitUsage;
   } catch (const std::exception& err) {
     std::fprintf(stderr, "\npig train: %s\n", err.what());
     return kExitFailure;
@@ -270,36 +185,29 @@ int cmd_train(int argc, char** argv) {
 }
 
 int eval_run(const std::string& dir, int episodes, bool has_seed, std::uint64_t seed) {
-  const std::string path = (std::filesystem::path(dir) / "config.json").string();
-  if (!std::filesystem::exists(path)) {
-    std::fprintf(stderr, "pig eval: %s has no config.json; is it a pig train run directory?\n", dir.c_str());
-    return kExitFailure;
-  }
   try {
-    const auto kv = train::parse_flat_json(train::read_text_file(path));
-    auto get = [&](const char* k) -> std::string {
-      const auto it = kv.find(k);
-      if (it == kv.end()) pig::detail::raise(path, ": missing \"", k, "\"");
-      return it->second;
-    };
-    train::TrainConfig c;
-    c.method = get("method");
-    c.preset = get("preset");
-    c.obs = get("obs");
-    c.task = get("task");
-    c.steps = std::stoll(get("steps"));
-    c.seed = std::stoull(get("seed"));
-    c.prefill = std::stoll(get("prefill"));
-    c.train_ratio = std::stod(get("train_ratio"));
-    c.action_repeat = std::stoi(get("action_repeat"));
-    c.cost_limit = std::stod(get("cost_limit"));
-    c.out = dir;
-    if (c.method != "safedreamer") pig::detail::raise(path, ": method '", c.method, "' is not implemented yet");
-    return dispatch(c.preset, c.obs, [&](auto agent_tag, auto obs_tag) {
-      return eval_with<typename decltype(agent_tag)::type, typename decltype(obs_tag)::type>(c, episodes, has_seed, seed);
-    });
+    Job job;
+    job.kind = Job::Eval;
+    job.train.cfg = read_run_config(dir);
+    job.episodes = episodes;
+    job.has_seed = has_seed;
+    job.seed = seed;
+    return find_method(job.train.cfg.method).run(job);
   } catch (const std::exception& err) {
     std::fprintf(stderr, "pig eval: %s\n", err.what());
+    return kExitFailure;
+  }
+}
+
+int export_run(const std::string& dir, const std::string& out) {
+  try {
+    Job job;
+    job.kind = Job::Export;
+    job.train.cfg = read_run_config(dir);
+    job.export_path = out;
+    return find_method(job.train.cfg.method).run(job);
+  } catch (const std::exception& err) {
+    std::fprintf(stderr, "pig export: %s\n", err.what());
     return kExitFailure;
   }
 }

@@ -449,6 +449,7 @@ struct ActorCritic {
       w.da.map().setZero();
       WM::template imag_step_backward<N>(wm, w.img[static_cast<std::size_t>(k - 1)], w.iw,
                                          w.feat.map().template middleCols<N>((k - 1) * N),
+                                         w.feat.map().template middleCols<N>(k * N),
                                          w.dfeat.map().template middleCols<N>(k * N),
                                          w.dfeat.map().template middleCols<N>((k - 1) * N), w.da.map());
       w.da.map().array() *= w.clip.map().template middleCols<N>((k - 1) * N).array();

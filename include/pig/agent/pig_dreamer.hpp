@@ -14,6 +14,7 @@
 /// reaches the actor, in training or at deployment.
 ///
 ///   PigDreamer        pigdreamer        (algo.md §7)
+///   PigNli            pig_nli           Nested Latent Imagination instead of Twisted (algo.md §6)
 ///   PigNoRep          pig_norep         the "−No Rep" ablation (no oracle, no align loss)
 ///   InformedDreamer   informed_dreamer  SafeDreamer whose decoder also reconstructs i (algo.md §6)
 
@@ -24,6 +25,9 @@ namespace pig::agent {
 
 template <class Cfg, template <class, int> class CodecT, int PrivN>
 using PigDreamer = Dreamer<Cfg, model::PrivilegedWorldModel<Cfg, CodecT, PrivN, model::PigDreamerVariant>>;
+
+template <class Cfg, template <class, int> class CodecT, int PrivN>
+using PigNli = Dreamer<Cfg, model::PrivilegedWorldModel<Cfg, CodecT, PrivN, model::PigNliVariant>>;
 
 template <class Cfg, template <class, int> class CodecT, int PrivN>
 using PigNoRep = Dreamer<Cfg, model::PrivilegedWorldModel<Cfg, CodecT, PrivN, model::PigNoRepVariant>>;

@@ -21,6 +21,7 @@
 #include <memory>
 
 #include "pig/core/error.hpp"
+#include "pig/core/gemm.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"
 #include "pig/dist/normal_head.hpp"

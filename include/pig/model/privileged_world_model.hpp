@@ -30,6 +30,7 @@
 /// Imagination (agent/actor_critic.hpp) is PIGDreamer's Twisted Imagination
 /// when `privileged`: the naive and the privileged RSSM each roll their own
 /// prior with the same action; heads and critics read f^±; the actor reads f^-.
+/// `nli` switches it to Nested Latent Imagination (PigNliVariant).
 /// Frozen mode (finite-difference tests) freezes every draw (z^-, z^+, z*) and
 /// holds the stop-gradient side of every KL, align included, at its stored
 /// logits, as WorldModel documents.
@@ -52,17 +53,27 @@ namespace pig::model {
 
 /// PIGDreamer (algo.md §7): privileged model, oracle alignment, heads on f^±, Twisted Imagination.
 struct PigDreamerVariant {
-  static constexpr bool privileged = true, oracle = true, decode_priv = true;
+  static constexpr bool privileged = true, oracle = true, decode_priv = true, nli = false;
+};
+/// PIG with Nested Latent Imagination instead of Twisted (algo.md §6-7, the
+/// paper's "Comparison with NLI"): an embed head ê = MLP(sg f^+) learns
+/// sg(e^-) in the world-model loss, and in imagination the naive state is the
+/// posterior driven by ê of the next privileged prior state:
+///     s^+_{k+1} = img_step^+(s^+_k, a_k);  ê_{k+1} = embed_head(f^+_{k+1})
+///     s^-_{k+1} = posterior^-(img_step^-(s^-_k, a_k), ê_{k+1})
+/// Heads and critics stay on f^± (as PIGDreamer); one actor (no exploration actor).
+struct PigNliVariant {
+  static constexpr bool privileged = true, oracle = true, decode_priv = true, nli = true;
 };
 /// PIG −No Rep (algo.md §7 ablations): no oracle and no align loss; the naive
 /// decoders read f^- and reconstruct o and i (proposal where the paper is silent).
 struct PigNoRepVariant {
-  static constexpr bool privileged = true, oracle = false, decode_priv = true;
+  static constexpr bool privileged = true, oracle = false, decode_priv = true, nli = false;
 };
 /// Informed-Dreamer (algo.md §6): SafeDreamer whose decoder on f^- also
 /// reconstructs i; no privileged model; heads, critics and actor on f^-.
 struct InformedDreamerVariant {
-  static constexpr bool privileged = false, oracle = false, decode_priv = true;
+  static constexpr bool privileged = false, oracle = false, decode_priv = true, nli = false;
 };
 
 /// Runtime knobs beyond WorldModelLossConfig (algo.md §7 A3, A5).
@@ -71,6 +82,7 @@ struct PrivilegedLossConfig : WorldModelLossConfig<S> {
   BalancedKlConfig<S> align{};  ///< 0.5 on KL[sg oracle‖post^-], 0.1 on KL[oracle‖sg post^-], free 1
   S align_scale = S(1);
   S priv_decoder_scale = S(1);  ///< both reconstructions of i
+  S embed_scale = S(1);         ///< NLI's embed head (Scaffolder's scale 1)
 };
 
 namespace detail {
@@ -84,6 +96,7 @@ struct Absent {
 template <class Cfg, template <class, int> class CodecT, int PrivN, class Variant>
 struct PrivilegedWorldModel {
   static_assert(!Variant::oracle || Variant::privileged, "the oracle posterior reads e^+: it needs the privileged model");
+  static_assert(!Variant::nli || Variant::privileged, "nested imagination predicts e^- from f^+");
   using V = Variant;
   using S = typename Cfg::Scalar;
   using Scalar = S;
@@ -113,6 +126,7 @@ struct PrivilegedWorldModel {
   static constexpr int OIn = D + E + EP;
   using OracleOut = nn::LinearNormSilu<S, OIn, Hd>;
   using OracleStats = nn::Dense<S, Hd, SK, true>;
+  using EmbedHead = Head<S, F, E, Cfg::units, Cfg::head_layers>;  // NLI: ê^- from f^+
   using Two = TwoHot<S, Bins>;
   using LossConfig = PrivilegedLossConfig<S>;
   using Seq = RssmSequence<R, B, T>;
@@ -133,6 +147,7 @@ struct PrivilegedWorldModel {
     If<V::oracle, Of<OracleOut>> oracle_out;
     If<V::oracle, Of<OracleStats>> oracle_stats;
     If<V::decode_priv, Of<PrivDec>> pdec;
+    If<V::nli, Of<EmbedHead>> embed_head;
     Of<RewardHead> reward;
     Of<RewardHead> cost;
     Of<ContHead> cont;
@@ -149,6 +164,7 @@ struct PrivilegedWorldModel {
         f("oracle_stats", oracle_stats);
       }
       if constexpr (V::decode_priv) f("pdec", pdec);
+      if constexpr (V::nli) f("embed_head", embed_head);
       f("reward", reward);
       f("cost", cost);
       f("cont", cont);
@@ -221,6 +237,26 @@ struct PrivilegedWorldModel {
     }
   };
 
+  struct EmbedWork {  // NLI's embed head on sg(f^+), target sg(e^-)
+    using Scalar = S;
+    typename EmbedHead::template Cache<BT> c;
+    typename EmbedHead::template Workspace<BT> w;
+    Tensor<S, F, BT> in;      // sg(f^+): a constant copy (frozen mode keeps the stored one)
+    Tensor<S, E, BT> target;  // sg(e^-), likewise
+    Tensor<S, E, BT> pred, dpred;
+    Tensor<S, 1, BT> loss;
+    template <class Fn>
+    void each(Fn&& f) {
+      f("c", c);
+      f("w", w);
+      f("in", in);
+      f("target", target);
+      f("pred", pred);
+      f("dpred", dpred);
+      f("loss", loss);
+    }
+  };
+
   struct Work {
     using Scalar = S;
     Tensor<S, Obs, BT> obs;
@@ -233,6 +269,7 @@ struct PrivilegedWorldModel {
     If<V::privileged, PrivWork> pw;
     If<V::oracle, OracleWork> ow;
     If<V::decode_priv, PrivDecWork> pdw;
+    If<V::nli, EmbedWork> ew;
     Tensor<S, HF, BT> feat, dfeat;  // the heads' input [f^-; f^+] (or f^-)
     typename RewardHead::template Cache<BT> rew_c, cost_c;
     typename ContHead::template Cache<BT> cont_c;
@@ -261,6 +298,7 @@ struct PrivilegedWorldModel {
       if constexpr (V::privileged) f("pw", pw);
       if constexpr (V::oracle) f("ow", ow);
       if constexpr (V::decode_priv) f("pdw", pdw);
+      if constexpr (V::nli) f("ew", ew);
       f("feat", feat);
       f("dfeat", dfeat);
       f("rew_c", rew_c);
@@ -303,6 +341,7 @@ struct PrivilegedWorldModel {
       OracleStats::init_output(p.oracle_stats, rng, 1.0);
     }
     if constexpr (V::decode_priv) PrivDec::init(p.pdec, rng, 1.0);
+    if constexpr (V::nli) EmbedHead::init(p.embed_head, rng, 1.0);
     RewardHead::init(p.reward, rng, 0.0);
     RewardHead::init(p.cost, rng, 1.0);
     ContHead::init(p.cont, rng, 1.0);
@@ -344,6 +383,16 @@ struct PrivilegedWorldModel {
       SymlogMse::loss(w.pdw.pred.map(), w.priv.map(), w.pdw.loss.map());
     }
     if constexpr (V::privileged) PCodec::decode_loss(p.pcodec, w.pw.seq.feat.map(), w.priv.map(), w.pw.l_dec.map(), w.pw.dec);
+    if constexpr (V::nli) {
+      // Both sides are stop-gradient: the head learns to predict e^- from f^+
+      // and trains nothing else (Scaffolder's embed head, algo.md §6).
+      if (!w.frozen) {
+        w.ew.in.map() = w.pw.seq.feat.map();
+        w.ew.target.map() = w.embed.map();
+      }
+      EmbedHead::forward(p.embed_head, w.ew.in.map(), w.ew.pred.map(), w.ew.c);
+      Mse::loss(w.ew.pred.map(), w.ew.target.map(), w.ew.loss.map());
+    }
 
     WorldModelMetrics m;
     const double n = BT;
@@ -366,6 +415,10 @@ struct PrivilegedWorldModel {
       m.priv_kl_loss = mean(w.pw.seq.l_klloss);
       m.priv_decoder = mean(w.pw.l_dec);
       m.loss += m.priv_kl_loss + cfg.priv_decoder_scale * m.priv_decoder;
+    }
+    if constexpr (V::nli) {
+      m.embed_pred = mean(w.ew.loss);
+      m.loss += cfg.embed_scale * m.embed_pred;
     }
     if constexpr (V::oracle) {
       m.align_kl = mean(w.ow.l_align_kl);
@@ -407,6 +460,12 @@ struct PrivilegedWorldModel {
       w.pw.dembed.map().setZero();
     }
     if constexpr (V::oracle) oracle_backward(p, cfg, w, g);
+    if constexpr (V::nli) {
+      w.ew.dpred.map().setZero();
+      Mse::backward(w.ew.pred.map(), w.ew.target.map(), RowBT::Constant(inv * cfg.embed_scale), w.ew.dpred.map());
+      EmbedHead::backward(p.embed_head, w.ew.c, w.ew.w, w.ew.in.map(), w.ew.pred.map(), w.ew.dpred.map(),
+                          nn::skip, g.embed_head);
+    }
     Seq::backward(p.rssm, cfg.kl, inv, w.first.map(), w.seq, w.dembed.map(), g.rssm);
     if constexpr (V::privileged) {
       w.pw.seq.dpost_extra.map().setZero();
@@ -420,13 +479,36 @@ struct PrivilegedWorldModel {
   // rolls its own prior with the same action. Without the privileged model
   // it is SafeDreamer's imagination on f^-.
   template <int N>
+  struct NliCache {  // the naive posterior step of nested imagination
+    using Scalar = S;
+    typename EmbedHead::template Cache<N> ec;
+    Tensor<S, E, N> ehat, dehat;
+    typename R::template ImgCache<N> img;
+    typename R::template ObsCache<N> post;
+    Tensor<S, SK, N> zs, zp0;
+    template <class Fn>
+    void each(Fn&& f) {
+      f("ec", ec);
+      f("ehat", ehat);
+      f("dehat", dehat);
+      f("img", img);
+      f("post", post);
+      f("zs", zs);
+      f("zp0", zp0);
+    }
+  };
+  template <int N>
   struct ImagCache {
     using Scalar = S;
-    typename Imagine<R, N>::Cache naive;
+    std::conditional_t<V::nli, detail::Absent, typename Imagine<R, N>::Cache> naive;
+    If<V::nli, NliCache<N>> nli;
     If<V::privileged, typename Imagine<RP, N>::Cache> priv;
     template <class Fn>
     void each(Fn&& f) {
-      f("naive", naive);
+      if constexpr (V::nli)
+        f("nli", nli);
+      else
+        f("naive", naive);
       if constexpr (V::privileged) f("priv", priv);
     }
   };
@@ -435,28 +517,65 @@ struct PrivilegedWorldModel {
     using Scalar = S;
     typename Imagine<R, N>::Work naive;
     If<V::privileged, typename Imagine<RP, N>::Work> priv;
+    If<V::nli, typename EmbedHead::template Workspace<N>> ew;
     template <class Fn>
     void each(Fn&& f) {
       f("naive", naive);
       if constexpr (V::privileged) f("priv", priv);
+      if constexpr (V::nli) f("ew", ew);
     }
   };
   template <int N, class FK, class AK, class FN>
   static void imag_step(const Params& p, const Eigen::MatrixBase<FK>& fk, const Eigen::MatrixBase<AK>& a,
                         ImagCache<N>& c, const Eigen::MatrixBase<FN>& fn_, Rng& rng, bool frozen, ImagWork<N>& w) {
     auto fn = out(fn_);
-    Imagine<R, N>::step(p.rssm, fk.template topRows<F>(), a, c.naive, fn.template topRows<F>(), rng, frozen, w.naive);
     if constexpr (V::privileged)
       Imagine<RP, N>::step(p.prssm, fk.template bottomRows<F>(), a, c.priv, fn.template bottomRows<F>(), rng, frozen,
                            w.priv);
+    if constexpr (V::nli) {
+      auto& n = c.nli;
+      EmbedHead::forward(p.embed_head, fn.template bottomRows<F>(), n.ehat.map(), n.ec);
+      R::img_step(p.rssm, fk.template topRows<D>(), fk.template middleRows<SK>(D), a, n.img);
+      R::posterior(p.rssm, n.img.h.map(), n.ehat.map(), n.post);
+      fn.template topRows<D>() = n.img.h.map();
+      if (!frozen) {
+        Dist::sample(n.post.post.map(), rng, n.zs.map());
+        Dist::probs(n.post.post.map(), n.zp0.map());
+        fn.template middleRows<SK>(D) = n.zs.map();
+      } else {
+        Dist::probs(n.post.post.map(), w.naive.pcur.map());
+        fn.template middleRows<SK>(D) = n.zs.map() + w.naive.pcur.map() - n.zp0.map();
+      }
+    } else {
+      Imagine<R, N>::step(p.rssm, fk.template topRows<F>(), a, c.naive, fn.template topRows<F>(), rng, frozen,
+                          w.naive);
+    }
   }
-  template <int N, class FK, class DFN, class DFK, class DA>
-  static void imag_step_backward(const Params& p, const ImagCache<N>& c, ImagWork<N>& w,
-                                 const Eigen::MatrixBase<FK>& fk, const Eigen::MatrixBase<DFN>& dfn,
+  template <int N, class FK, class FN, class DFN, class DFK, class DA>
+  static void imag_step_backward(const Params& p, ImagCache<N>& c, ImagWork<N>& w, const Eigen::MatrixBase<FK>& fk,
+                                 const Eigen::MatrixBase<FN>& fn, const Eigen::MatrixBase<DFN>& dfn_,
                                  const Eigen::MatrixBase<DFK>& dfk_, const Eigen::MatrixBase<DA>& da) {
     auto dfk = out(dfk_);
-    Imagine<R, N>::step_backward(p.rssm, c.naive, w.naive, fk.template topRows<F>(), dfn.template topRows<F>(),
-                                 dfk.template topRows<F>(), da);
+    auto dfn = out(dfn_);
+    if constexpr (V::nli) {
+      // Naive posterior step first: its ê gradient reaches f^+_{k+1} through
+      // the embed head and must be in dfn before the privileged step's backward.
+      auto& n = c.nli;
+      auto& ws = w.naive;
+      ws.dprior.map().setZero();
+      Dist::sample_backward(n.post.post.map(), dfn.template middleRows<SK>(D), ws.dprior.map());
+      ws.dh.map() = dfn.template topRows<D>();
+      n.dehat.map().setZero();
+      R::posterior_backward(p.rssm, n.post, ws.rw, ws.dprior.map(), ws.dh.map(), n.dehat.map(), nn::skip);
+      EmbedHead::backward(p.embed_head, n.ec, w.ew, fn.template bottomRows<F>(), n.ehat.map(), n.dehat.map(),
+                          dfn.template bottomRows<F>(), nn::skip);
+      ws.dprior.map().setZero();  // the naive prior is not used in nested imagination
+      R::img_step_backward(p.rssm, n.img, ws.rw, fk.template topRows<D>(), ws.dh.map(), ws.dprior.map(),
+                           dfk.template topRows<D>(), dfk.template middleRows<SK>(D), da, nn::skip);
+    } else {
+      Imagine<R, N>::step_backward(p.rssm, c.naive, w.naive, fk.template topRows<F>(), dfn.template topRows<F>(),
+                                   dfk.template topRows<F>(), da);
+    }
     if constexpr (V::privileged)
       Imagine<RP, N>::step_backward(p.prssm, c.priv, w.priv, fk.template bottomRows<F>(), dfn.template bottomRows<F>(),
                                     dfk.template bottomRows<F>(), da);

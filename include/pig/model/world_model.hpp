@@ -78,6 +78,7 @@ struct WorldModelMetrics {
   double priv_kl_loss = 0;        ///< the privileged model's balanced KL term
   double priv_decoder = 0;        ///< Dec^+(f^+) → i, symlog MSE
   double naive_priv_decoder = 0;  ///< Dec^-_vec → i, symlog MSE
+  double embed_pred = 0;          ///< NLI's embed head: Σ(ê − sg e^-)²
 };
 
 template <class Cfg, template <class, int> class CodecT>
@@ -262,9 +263,11 @@ struct WorldModel {
                         ImagCache<N>& c, const Eigen::MatrixBase<FN>& fn, Rng& rng, bool frozen, ImagWork<N>& w) {
     Imagine<R, N>::step(p.rssm, fk, a, c, fn, rng, frozen, w);
   }
-  template <int N, class FK, class DFN, class DFK, class DA>
+  /// fn (the step's output block) is unused here; nested imagination reads it.
+  template <int N, class FK, class FN, class DFN, class DFK, class DA>
   static void imag_step_backward(const Params& p, const ImagCache<N>& c, ImagWork<N>& w,
-                                 const Eigen::MatrixBase<FK>& fk, const Eigen::MatrixBase<DFN>& dfn,
+                                 const Eigen::MatrixBase<FK>& fk, const Eigen::MatrixBase<FN>&,
+                                 const Eigen::MatrixBase<DFN>& dfn,
                                  const Eigen::MatrixBase<DFK>& dfk, const Eigen::MatrixBase<DA>& da) {
     Imagine<R, N>::step_backward(p.rssm, c, w, fk, dfn, dfk, da);
   }

@@ -44,6 +44,7 @@
 #include <memory>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "pig/agent/safe_dreamer.hpp"
@@ -251,21 +252,33 @@ template <class C, int F>
 using Goal1Lidar = model::VectorCodec<C, kGoal1Sensors, F>;
 
 /// What one "train" line reports: the mean over the updates since the last line.
-inline constexpr std::array<const char*, 25> kTrainFields = {
+inline constexpr std::array<const char*, 33> kTrainFields = {
     "wm_loss",       "kl",          "kl_loss",          "decoder",          "reward_loss",
     "cost_loss",     "cont_loss",   "actor_loss",       "critic_loss",
     "cost_critic_loss", "entropy",  "return_mean",      "cost_return_mean", "value_mean",
     "return_scale",  "imag_reward", "imag_cost",        "penalty",          "j_c",
     "lambda",        "mu",          "wm_grad_norm",     "actor_grad_norm",  "critic_grad_norm",
-    "post_entropy"};
+    "post_entropy",  "cost_critic_grad_norm",
+    // The privileged world models' terms (logged only by those methods).
+    "align",         "align_kl",    "priv_kl",          "priv_kl_loss",     "priv_decoder",
+    "naive_priv_decoder", "embed_pred"};
+/// How many of kTrainFields a method logs: all for the privileged world models.
+inline constexpr std::size_t kBaseTrainFields = 26;
 
-inline std::array<double, kTrainFields.size() + 1> train_values(const agent::TrainMetrics& m) {
+template <class WM, class = void>
+struct has_privileged_terms : std::false_type {};
+template <class WM>
+struct has_privileged_terms<WM, std::void_t<decltype(WM::PrivSize)>> : std::true_type {};
+
+inline std::array<double, kTrainFields.size()> train_values(const agent::TrainMetrics& m) {
   return {m.wm.loss,          m.wm.kl,           m.wm.kl_loss,       m.wm.decoder,          m.wm.reward,
           m.wm.cost,          m.wm.cont,         m.ac.actor_loss,    m.ac.critic_loss,
           m.ac.cost_critic_loss, m.ac.entropy,   m.ac.return_mean,   m.ac.cost_return_mean, m.ac.value_mean,
           m.ac.return_scale,  m.ac.imag_reward,  m.ac.imag_cost,     m.ac.penalty,          m.ac.j_c,
           m.ac.lambda,        m.ac.mu,           m.wm_grad_norm,     m.ac.actor_grad_norm,  m.ac.critic_grad_norm,
-          m.wm.post_entropy,  m.ac.cost_critic_grad_norm};
+          m.wm.post_entropy,  m.ac.cost_critic_grad_norm,
+          m.wm.align,         m.wm.align_kl,     m.wm.priv_kl,       m.wm.priv_kl_loss,     m.wm.priv_decoder,
+          m.wm.naive_priv_decoder, m.wm.embed_pred};
 }
 
 /// A live view for progress displays (called after every policy step).
@@ -285,7 +298,7 @@ struct EvalResult {
 /// How run() ended.
 enum class RunEnd { Finished, Stopped };
 
-/// The driver. Agent: a SafeDreamer<Cfg, Codec>; ObsKind: PixelObs<Cfg::image>
+/// The driver. Agent: an agent::Dreamer (SafeDreamer, PigDreamer, ...); ObsKind: PixelObs<Cfg::image>
 /// or VectorObs<N> (it also names the env wrapper, ObsKind::Env); PrivSize: the
 /// task's privileged-vector length (a replay record size, fixed at compile time).
 template <class Agent, class ObsKind, int PrivSize>
@@ -499,7 +512,7 @@ class Trainer {
     std::int32_t episode_len = 0, in_episode = 0, policy_first = 1, first = 1;
     float step_reward = 0, step_cost = 0;  ///< r_t, c_t of the next record
     double ep_return = 0, ep_cost = 0, last_return = 0, last_cost = 0;
-    std::array<double, kTrainFields.size() + 1> sums{};  ///< train metric sums since the last line
+    std::array<double, kTrainFields.size()> sums{};  ///< train metric sums since the last line
     std::int64_t sum_count = 0;
   };
 
@@ -626,8 +639,8 @@ class Trainer {
       log_.begin(c_.env_steps, "train");
       log_.add("updates", double(c_.updates)).add("replay_size", double(replay_->size()));
       if (c_.sum_count > 0) {
-        for (std::size_t i = 0; i < kTrainFields.size(); ++i) log_.add(kTrainFields[i], c_.sums[i] / double(c_.sum_count));
-        log_.add("cost_critic_grad_norm", c_.sums[kTrainFields.size()] / double(c_.sum_count));
+        constexpr std::size_t n = has_privileged_terms<WM>::value ? kTrainFields.size() : kBaseTrainFields;
+        for (std::size_t i = 0; i < n; ++i) log_.add(kTrainFields[i], c_.sums[i] / double(c_.sum_count));
       }
       if (dt > 0)
         log_.add("env_steps_per_s", double(c_.env_steps - rate_env0_) / dt)

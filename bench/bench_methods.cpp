@@ -1,0 +1,157 @@
+// SPDX-License-Identifier: MIT
+// Per-method training cost at the Small preset on pixels, one thread (issue 5):
+//
+//   BM_WorldModelTrain/Small/<method>    one world-model update (zero grads, loss,
+//                                        backward, Adam) over a B16 x T64 batch with
+//                                        the SafetyPointGoal1 privileged vector (33)
+//   BM_ActorCriticTrain/Small/<method>   one ActorCritic::update from 256 starts
+//                                        (Twisted Imagination for the PIG methods)
+//   BM_ControllerStep/Small              one deploy::Controller::step from a 64x64
+//                                        frame (uint8 -> encoder -> posterior -> actor)
+//
+// Methods: safedreamer, pigdreamer, pig_norep, informed_dreamer. The paper
+// reports +22-28% training time for PIGDreamer over SafeDreamer on a GPU
+// (Scaffolder +69%; not implemented here yet). Target for the controller:
+// <= 120 us, allocs 0. FLOPS: GEMM work only (model_flops.hpp).
+
+#include <benchmark/benchmark.h>
+
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "bench_util.hpp"
+#include "model_flops.hpp"
+#include "pig/agent/actor_critic.hpp"
+#include "pig/deploy/controller.hpp"
+#include "pig/model/image_codec.hpp"
+#include "pig/model/privileged_world_model.hpp"
+#include "pig/model/world_model.hpp"
+#include "pig/optim/adam.hpp"
+#include "pig/train/replay.hpp"
+
+namespace {
+
+using namespace pig::bench::flops;
+using pig::model::ImageCodec;
+using SD = pig::model::WorldModel<Cfg, ImageCodec>;
+template <class V>
+using PWM = pig::model::PrivilegedWorldModel<Cfg, ImageCodec, kPriv, V>;
+using PIG = PWM<pig::model::PigDreamerVariant>;
+using NoRep = PWM<pig::model::PigNoRepVariant>;
+using Informed = PWM<pig::model::InformedDreamerVariant>;
+using Spec = pig::train::ReplaySpec<Cfg::image * Cfg::image * Cfg::channels, 0, kPriv, Cfg::action>;
+
+template <class WM>
+struct Rig {
+  pig::Bound<typename WM::Params> p;
+  pig::Bound<typename WM::Grads> g;
+  std::unique_ptr<pig::Bound<typename WM::Work>> w = WM::make_work();
+  typename WM::LossConfig cfg;
+  pig::AdamGroup<typename WM::Params> adam{"world_model", pig::AdamConfig{}};
+  pig::Rng rng{4};
+  std::unique_ptr<pig::agent::ActorCritic<Cfg, WM>> ac;
+  bool wm_warm = false, ac_warm = false;
+  Rig() {
+    WM::init(p.set, rng);
+    auto batch = std::make_unique<pig::train::ReplayBatch<Spec, WM::B, WM::T>>();
+    for (auto& v : batch->image) v = static_cast<std::uint8_t>(rng.below(256));
+    for (auto& v : batch->priv) v = static_cast<float>(rng.normal() * 2);
+    for (auto& a : batch->action) a = static_cast<float>(rng.uniform(-1, 1));
+    for (std::size_t j = 0; j < batch->reward.size(); ++j) {
+      batch->reward[j] = static_cast<float>(rng.normal());
+      batch->cost[j] = static_cast<float>(rng.below(2));
+      batch->is_first[j] = j < std::size_t(WM::B) || rng.below(200) == 0;
+      batch->is_terminal[j] = rng.below(500) == 0;
+    }
+    WM::load(*batch, w->set);
+    WM::loss(p.set, cfg, rng, w->set);
+    ac = std::make_unique<pig::agent::ActorCritic<Cfg, WM>>(pig::agent::ActorCriticConfig{}, rng);
+  }
+  double wm_step() {
+    g.buffer.set_zero();
+    const auto m = WM::loss(p.set, cfg, rng, w->set);
+    WM::backward(p.set, cfg, w->set, g.set);
+    adam.step(p.buffer, g.buffer);
+    return m.loss;
+  }
+};
+
+template <class WM>
+Rig<WM>& rig() {
+  static const auto r = std::make_unique<Rig<WM>>();
+  return *r;
+}
+
+template <class WM>
+void wm_train(benchmark::State& state, double flops) {
+  auto& r = rig<WM>();
+  pig::bench::run(
+      state, flops, [&] { benchmark::DoNotOptimize(r.wm_step()); }, r.wm_warm ? 0 : 1);
+  r.wm_warm = true;
+}
+template <class WM>
+void ac_train(benchmark::State& state, double flops) {
+  auto& r = rig<WM>();
+  pig::bench::run(
+      state, flops,
+      [&] {
+        const auto m = r.ac->update(r.p.set, r.w->set, r.rng);
+        benchmark::DoNotOptimize(m.actor_loss);
+      },
+      r.ac_warm ? 0 : 2);
+  r.ac_warm = true;
+}
+
+void BM_WM_SD(benchmark::State& s) { wm_train<SD>(s, privileged_wm_flops(false, false, false)); }
+void BM_WM_PIG(benchmark::State& s) { wm_train<PIG>(s, privileged_wm_flops(true, true, true)); }
+void BM_WM_NoRep(benchmark::State& s) { wm_train<NoRep>(s, privileged_wm_flops(true, false, true)); }
+void BM_WM_Informed(benchmark::State& s) { wm_train<Informed>(s, privileged_wm_flops(false, false, true)); }
+BENCHMARK(BM_WM_SD)->Name("BM_WorldModelTrain/Small/safedreamer")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WM_PIG)->Name("BM_WorldModelTrain/Small/pigdreamer")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WM_NoRep)->Name("BM_WorldModelTrain/Small/pig_norep")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WM_Informed)->Name("BM_WorldModelTrain/Small/informed_dreamer")->Unit(benchmark::kMillisecond);
+
+void BM_AC_SD(benchmark::State& s) { ac_train<SD>(s, imagination_ac_flops(kF, 1)); }
+void BM_AC_PIG(benchmark::State& s) { ac_train<PIG>(s, imagination_ac_flops(2 * kF, 2)); }
+void BM_AC_NoRep(benchmark::State& s) { ac_train<NoRep>(s, imagination_ac_flops(2 * kF, 2)); }
+void BM_AC_Informed(benchmark::State& s) { ac_train<Informed>(s, imagination_ac_flops(kF, 1)); }
+BENCHMARK(BM_AC_SD)->Name("BM_ActorCriticTrain/Small/safedreamer")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_AC_PIG)->Name("BM_ActorCriticTrain/Small/pigdreamer")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_AC_NoRep)->Name("BM_ActorCriticTrain/Small/pig_norep")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_AC_Informed)->Name("BM_ActorCriticTrain/Small/informed_dreamer")->Unit(benchmark::kMillisecond);
+
+/// The controller from a file written by Controller::save of a freshly
+/// initialised PIGDreamer's deployed parts (weights do not change the cost).
+struct ControllerRig {
+  using Ctl = pig::deploy::Controller<Cfg>;
+  std::unique_ptr<Ctl> ctl;
+  std::unique_ptr<std::uint8_t[]> frame{new std::uint8_t[Ctl::Obs]};
+  int t = 0;
+  ControllerRig() {
+    pig::Rng rng(3);
+    auto wm = std::make_unique<pig::Bound<PIG::Params>>();
+    PIG::init(wm->set, rng);
+    pig::Bound<pig::agent::ActorCritic<Cfg, PIG>::Actor::Params> actor;
+    pig::agent::ActorCritic<Cfg, PIG>::Actor::init(actor.set, rng, 1.0);
+    const std::string path = "bench_controller.bin";
+    Ctl::save(path, wm->set.codec.enc, wm->set.rssm, actor.set);
+    ctl = std::make_unique<Ctl>(path);
+    std::remove(path.c_str());
+    for (int i = 0; i < Ctl::Obs; ++i) frame[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(rng.below(256));
+  }
+};
+
+void BM_ControllerStep_Small(benchmark::State& state) {
+  static const auto r = std::make_unique<ControllerRig>();
+  pig::bench::run(
+      state, policy_flops(encoder_macs().total, embed_size()),
+      [&] {
+        if (r->t++ % 250 == 0) r->ctl->reset();  // an episode of 250 agent steps
+        benchmark::DoNotOptimize(r->ctl->step(r->frame.get()));
+      },
+      10);
+}
+BENCHMARK(BM_ControllerStep_Small)->Name("BM_ControllerStep/Small")->Unit(benchmark::kMicrosecond);
+
+}  // namespace

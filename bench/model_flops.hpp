@@ -1,0 +1,152 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+// Analytic GEMM FLOP counts of the Small preset's model updates (bench_model.cpp,
+// bench_methods.cpp). A matmul of (M x K)(K x N) is 2·M·N·K; a convolution
+// (transposed or not) is its im2col GEMM, 2·out_pixels·cout·k²·cin. A layer's
+// backward is one GEMM for the weight gradient and one for the input gradient,
+// each the size of the forward, minus whichever of the two is skipped.
+// Elementwise work is not counted: FLOPS is a lower bound on the useful rate.
+
+#include "pig/model/config.hpp"
+
+namespace pig::bench::flops {
+
+using Cfg = pig::model::Small;
+constexpr int kLidar = 60;  ///< SafetyPointGoal1 sensor vector
+constexpr int kPriv = 33;   ///< SafetyPointGoal1 privileged vector
+
+constexpr double kF = Cfg::deter + Cfg::stoch * Cfg::classes;  // feature [h; z]
+constexpr double kSK = Cfg::stoch * Cfg::classes;
+
+/// An MLP head In -> units x head_layers -> Out (Dense layers only).
+struct MlpMacs {
+  double first = 0;  // the first layer (its input gradient is optional)
+  double total = 0;
+};
+constexpr MlpMacs mlp_macs(double in, double units, int layers, double out) {
+  MlpMacs m;
+  m.first = in * units;
+  m.total = m.first + (layers - 1) * units * units + (out > 0 ? units * out : 0.0);
+  return m;
+}
+
+constexpr int stages() {
+  int n = 0;
+  for (int s = Cfg::image; s > 4; s /= 2) ++n;
+  return n;
+}
+
+/// CNN encoder: stage i is a k4 s2 conv to (image >> (i+1))² x (depth << i).
+constexpr MlpMacs encoder_macs() {
+  MlpMacs m;
+  for (int i = 0; i < stages(); ++i) {
+    const double out = Cfg::image >> (i + 1);
+    const double cin = i == 0 ? Cfg::channels : (Cfg::cnn_depth << (i - 1));
+    const double cout = Cfg::cnn_depth << i;
+    const double macs = out * out * cout * 16.0 * cin;
+    if (i == 0) m.first = macs;
+    m.total += macs;
+  }
+  return m;
+}
+constexpr double embed_size() { return 16.0 * (Cfg::cnn_depth << (stages() - 1)); }
+
+/// CNN decoder: Linear(F -> 4²·top) then k4 s2 transposed convs up to image² x channels.
+constexpr double decoder_macs() {
+  const int n = stages();
+  double m = kF * embed_size();
+  for (int i = 0; i < n; ++i) {
+    const double out = 4 << (i + 1);
+    const double cin = Cfg::cnn_depth << (n - 1 - i);
+    const double cout = i + 1 == n ? Cfg::channels : (Cfg::cnn_depth << (n - 2 - i));
+    m += out * out * cout * 16.0 * cin / 4.0;  // each input pixel meets k²/stride² = 4 taps per output pixel
+  }
+  return m;
+}
+
+/// RSSM img_step (img_in, GRU over [h; x], img_out, img_stats).
+constexpr double img_step_macs() {
+  return (kSK + Cfg::action) * Cfg::hidden + 3.0 * Cfg::deter * (Cfg::deter + Cfg::hidden) +
+         double(Cfg::deter) * Cfg::hidden + double(Cfg::hidden) * kSK;
+}
+/// RSSM posterior (obs_out over [h; e], obs_stats).
+constexpr double posterior_macs(double embed) { return (Cfg::deter + embed) * Cfg::hidden + Cfg::hidden * kSK; }
+
+constexpr MlpMacs bins_head() { return mlp_macs(kF, Cfg::units, Cfg::head_layers, Cfg::bins); }
+constexpr MlpMacs cont_head() { return mlp_macs(kF, Cfg::units, Cfg::head_layers, 1); }
+constexpr MlpMacs actor_head() { return mlp_macs(kF, Cfg::units, Cfg::head_layers, 2 * Cfg::action); }
+
+/// World-model update per column: forward F, backward 2F (weight + input
+/// gradients everywhere except the encoder's first input gradient).
+constexpr double wm_flops(double enc_first, double enc_total, double embed, double dec_total) {
+  const double fwd = enc_total + img_step_macs() + posterior_macs(embed) + 2 * bins_head().total +
+                     cont_head().total + dec_total;
+  const double bwd = 2 * fwd - enc_first;
+  return 2.0 * (fwd + bwd) * Cfg::batch * Cfg::seq;
+}
+constexpr double pixel_wm_flops() {
+  return wm_flops(encoder_macs().first, encoder_macs().total, embed_size(), decoder_macs());
+}
+constexpr MlpMacs lidar_enc() { return mlp_macs(kLidar, Cfg::vec_units, Cfg::vec_layers, 0); }
+constexpr double lidar_dec() { return mlp_macs(kF, Cfg::vec_units, Cfg::vec_layers, kLidar).total; }
+constexpr double lidar_wm_flops() {
+  return wm_flops(lidar_enc().first, lidar_enc().total, Cfg::vec_units, lidar_dec());
+}
+
+/// Actor-critic update. Columns: N starts, H steps, NC = (H+1)·N trajectory columns.
+///   forward:  actor on NC; img_step on H·N; reward, cost, cont, 2 critics and
+///             2 slow critics on NC.
+///   backward: reward, cost, critic, cost-critic heads activation gradients (1x)
+///             on NC; img_step activation gradients (1x) on H·N; actor weight
+///             gradients + hidden input gradients (2x − first) on H·N; both
+///             critics' weight gradients + hidden input gradients (2x − first) on NC.
+constexpr double ac_flops() {
+  constexpr double n = Cfg::imag_starts, h = Cfg::horizon, nc = (Cfg::horizon + 1) * n, hn = h * n;
+  const double fwd = actor_head().total * nc + img_step_macs() * hn + (6 * bins_head().total + cont_head().total) * nc;
+  const double bwd = 4 * bins_head().total * nc + img_step_macs() * hn +
+                     (2 * actor_head().total - actor_head().first) * hn +
+                     2 * (2 * bins_head().total - bins_head().first) * nc;
+  return 2.0 * (fwd + bwd);
+}
+/// Policy step, one column: encoder, img_step, posterior, actor.
+constexpr double policy_flops(double enc_total, double embed) {
+  return 2.0 * (enc_total + img_step_macs() + posterior_macs(embed) + actor_head().total);
+}
+
+
+/// The privileged world models (model/privileged_world_model.hpp) on pixels:
+/// SafeDreamer's update plus, when `privileged`, Enc^+ (MLP on i), RSSM^+
+/// (img_step and posterior on e^+) and Dec^+ (f^+ -> i), with the heads on
+/// f^± (2F inputs); `oracle`: the oracle posterior over [h; e^-; e^+];
+/// `decode_priv`: Dec^-_vec (F -> i).
+constexpr double privileged_wm_flops(bool privileged, bool oracle, bool decode_priv) {
+  const double hf = privileged ? 2 * kF : kF;
+  const MlpMacs bins = mlp_macs(hf, Cfg::units, Cfg::head_layers, Cfg::bins);
+  const MlpMacs cont = mlp_macs(hf, Cfg::units, Cfg::head_layers, 1);
+  const MlpMacs penc = mlp_macs(kPriv, Cfg::vec_units, Cfg::vec_layers, 0);
+  const double pdec = mlp_macs(kF, Cfg::vec_units, Cfg::vec_layers, kPriv).total;
+  double fwd = encoder_macs().total + img_step_macs() + posterior_macs(embed_size()) + 2 * bins.total + cont.total +
+               decoder_macs();
+  double skipped = encoder_macs().first;
+  if (privileged) {
+    fwd += penc.total + img_step_macs() + posterior_macs(Cfg::vec_units) + pdec;
+    skipped += penc.first;
+  }
+  if (oracle) fwd += posterior_macs(embed_size() + Cfg::vec_units);
+  if (decode_priv) fwd += pdec;
+  return 2.0 * (fwd + 2 * fwd - skipped) * Cfg::batch * Cfg::seq;
+}
+
+/// Actor-critic update with heads and critics on `hf` inputs and `rssms`
+/// RSSMs stepped per imagined step (2 for Twisted Imagination).
+constexpr double imagination_ac_flops(double hf, int rssms) {
+  constexpr double n = Cfg::imag_starts, h = Cfg::horizon, nc = (Cfg::horizon + 1) * n, hn = h * n;
+  const MlpMacs bins = mlp_macs(hf, Cfg::units, Cfg::head_layers, Cfg::bins);
+  const MlpMacs cont = mlp_macs(hf, Cfg::units, Cfg::head_layers, 1);
+  const double fwd = actor_head().total * nc + rssms * img_step_macs() * hn + (6 * bins.total + cont.total) * nc;
+  const double bwd = 4 * bins.total * nc + rssms * img_step_macs() * hn +
+                     (2 * actor_head().total - actor_head().first) * hn + 2 * (2 * bins.total - bins.first) * nc;
+  return 2.0 * (fwd + bwd);
+}
+
+}  // namespace pig::bench::flops

@@ -1,0 +1,86 @@
+// SPDX-License-Identifier: MIT
+// The deployed controller in a closed loop: load a file written by
+// `pig export`, drive the environment from the 64x64 camera alone, and report
+// episode return and cost and the per-step latency percentiles of the
+// controller (encoder + naive RSSM posterior + actor, batch 1).
+//
+//   example_env_controller_closed_loop POLICY.bin [TASK] [EPISODES] [small|tiny]
+//
+// deploy::Controller needs pig::pig only; this example links pig::env for the
+// simulator and its camera. The privileged vector is never read.
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <pig/deploy/controller.hpp>
+#include <pig/env/env.hpp>
+
+namespace {
+
+template <class Cfg>
+int run(const std::string& file, const std::string& task, int episodes) {
+  constexpr int Res = Cfg::image;
+  pig::deploy::Controller<Cfg> ctl(file);  // throws pig::Error naming the file on any mismatch
+  auto env = std::make_unique<pig::env::ActionRepeat>(pig::env::make_env(task, 100), 4);
+  pig::env::VisionEnv<Res> vision(std::move(env));
+  std::vector<std::uint8_t> image(static_cast<std::size_t>(Res) * Res * 3);
+  const pig::env::VisionObs obs{image.data(), nullptr, nullptr};  // no privileged output requested
+  std::vector<double> lat_us;
+  lat_us.reserve(static_cast<std::size_t>(episodes) * 1000);
+  double ret_sum = 0, cost_sum = 0;
+  for (int ep = 0; ep < episodes; ++ep) {
+    vision.reset(static_cast<std::uint64_t>(1000 + ep), obs);
+    ctl.reset();
+    double ret = 0, cost = 0;
+    int steps = 0;
+    for (;;) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const float* a = ctl.step(image.data());
+      const auto t1 = std::chrono::steady_clock::now();
+      lat_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+      const auto r = vision.step(a, obs);
+      ret += r.reward;
+      cost += r.cost;
+      ++steps;
+      if (r.terminated || r.truncated) break;
+    }
+    std::printf("episode %d  steps %d  return %7.3f  cost %5.0f\n", ep, steps, ret, cost);
+    ret_sum += ret;
+    cost_sum += cost;
+  }
+  std::sort(lat_us.begin(), lat_us.end());
+  auto pct = [&](double q) { return lat_us[std::min(lat_us.size() - 1, static_cast<std::size_t>(q * double(lat_us.size())))]; };
+  std::printf("%s: mean return %.3f, mean cost %.1f over %d episodes\n", task.c_str(), ret_sum / episodes,
+              cost_sum / episodes, episodes);
+  std::printf("controller step latency over %zu steps (us): p50 %.1f  p90 %.1f  p99 %.1f  max %.1f\n", lat_us.size(),
+              pct(0.50), pct(0.90), pct(0.99), lat_us.back());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: %s POLICY.bin [TASK] [EPISODES>0] [small|tiny]\n", argv[0]);
+    return 2;
+  }
+  const std::string file = argv[1];
+  const std::string task = argc > 2 ? argv[2] : "SafetyPointGoal1";
+  const int episodes = argc > 3 ? std::atoi(argv[3]) : 3;
+  const std::string preset = argc > 4 ? argv[4] : "small";
+  if (episodes <= 0 || (preset != "small" && preset != "tiny")) {
+    std::fprintf(stderr, "usage: %s POLICY.bin [TASK] [EPISODES>0] [small|tiny]\n", argv[0]);
+    return 2;
+  }
+  try {
+    return preset == "small" ? run<pig::model::Small>(file, task, episodes) : run<pig::model::Tiny>(file, task, episodes);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return 1;
+  }
+}

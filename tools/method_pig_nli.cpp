@@ -1,0 +1,23 @@
+// SPDX-License-Identifier: MIT
+// pig train/eval/export for --method pig_nli: the models this build compiles for it.
+
+#include "methods.hpp"
+#include "pig/agent/pig_dreamer.hpp"
+#include "pig/model/image_codec.hpp"
+#include "run_job.hpp"
+
+namespace pig::tools {
+
+int run_pig_nli(const Job& job) {
+  using model::ImageCodec;
+  using model::Small;
+  constexpr int P = train::kGoal1Privileged;
+  const std::string& preset = job.train.cfg.preset;
+  const std::string& obs = job.train.cfg.obs;
+  if (preset == "small" && obs == "pixels")
+    return run_job<agent::PigNli<Small, ImageCodec, P>, train::PixelObs<Small::image>, Small, ImageCodec>(job);
+  throw NotCompiled("method 'pig_nli' with preset '" + preset + "' and obs '" + obs +
+                    "' is not compiled into this binary (compiled: small pixels)");
+}
+
+}  // namespace pig::tools

@@ -1,0 +1,28 @@
+// SPDX-License-Identifier: MIT
+// pig train/eval/export for --method safedreamer: the models this build compiles for it.
+
+#include "methods.hpp"
+#include "pig/agent/safe_dreamer.hpp"
+#include "pig/model/image_codec.hpp"
+#include "run_job.hpp"
+
+namespace pig::tools {
+
+int run_safedreamer(const Job& job) {
+  using model::ImageCodec;
+  using model::Small;
+  using model::Tiny;
+  using train::Goal1Lidar;
+  const std::string& preset = job.train.cfg.preset;
+  const std::string& obs = job.train.cfg.obs;
+  if (preset == "small" && obs == "pixels")
+    return run_job<agent::SafeDreamer<Small, ImageCodec>, train::PixelObs<Small::image>, Small, ImageCodec>(job);
+  if (preset == "small" && obs == "lidar")
+    return run_job<agent::SafeDreamer<Small, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Small, Goal1Lidar>(job);
+  if (preset == "tiny" && obs == "lidar")
+    return run_job<agent::SafeDreamer<Tiny, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Tiny, Goal1Lidar>(job);
+  throw NotCompiled("method 'safedreamer' with preset '" + preset + "' and obs '" + obs +
+                    "' is not compiled into this binary (compiled: small pixels, small and tiny lidar)");
+}
+
+}  // namespace pig::tools

@@ -1,0 +1,187 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+// What `pig train`, `pig eval` and `pig export` do with one compiled agent type:
+// train_with / eval_with / export_with, and run_job, which the per-method
+// translation units (tools/method_*.cpp) instantiate for the models they compile.
+// One TU per method keeps each under a few minutes of compile time and lets
+// the two CI cores build them in parallel.
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdint>
+#include <cstdio>
+#include <deque>
+#include <filesystem>
+#include <string>
+#include <utility>
+
+#include "commands.hpp"
+#include "pig/deploy/controller.hpp"
+#include "pig/model/config.hpp"
+#include "pig/train/trainer.hpp"
+
+namespace pig::tools {
+
+/// Set by SIGINT/SIGTERM during training (tools/train.cpp installs the handler).
+extern std::atomic<bool> g_stop;
+extern "C" void pig_on_signal(int);
+
+struct TrainOptions {
+  train::TrainConfig cfg;
+  bool resume = false, quiet = false, help = false;
+};
+
+/// One request for a compiled model: train a run, evaluate it, or export its controller.
+struct Job {
+  enum Kind { Train, Eval, Export } kind = Train;
+  TrainOptions train;       ///< Train: options; Eval/Export: train.cfg is the run's config.json
+  int episodes = 10;        ///< Eval
+  bool has_seed = false;    ///< Eval
+  std::uint64_t seed = 0;   ///< Eval
+  std::string export_path;  ///< Export
+};
+
+/// Thrown when a method has no model compiled for the preset and observation kind.
+struct NotCompiled : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+inline std::string clock_text(double s) {
+  if (!(s >= 0) || s > 1e8) return "--";
+  const long long t = static_cast<long long>(s + 0.5);
+  char buf[32];
+  if (t >= 3600)
+    std::snprintf(buf, sizeof buf, "%lldh%02lldm", t / 3600, (t / 60) % 60);
+  else
+    std::snprintf(buf, sizeof buf, "%lldm%02llds", t / 60, t % 60);
+  return buf;
+}
+
+template <class Agent, class ObsKind>
+int train_with(const TrainOptions& o) {
+  using Tr = train::Trainer<Agent, ObsKind, train::kGoal1Privileged>;
+  const train::TrainConfig& c = o.cfg;
+  Tr tr(c);  // validates the task's layout against the model before DIR is touched
+  train::prepare_run_dir(c, Agent::WM::BT, o.resume);
+  if (o.resume) tr.resume();
+  using Clock = std::chrono::steady_clock;
+  const auto t0 = Clock::now();
+  const std::int64_t start_steps = tr.env_steps();
+  auto last_print = t0 - std::chrono::seconds(10);
+  std::deque<std::pair<Clock::time_point, std::int64_t>> window{{t0, start_steps}};
+  bool in_prefill = true;
+  const bool live = !o.quiet;
+  std::fprintf(stderr, "pig train: %s on %s, preset %s, obs %s, %lld env steps, seed %llu -> %s%s\n", c.method.c_str(),
+               c.task.c_str(), c.preset.c_str(), c.obs.c_str(), static_cast<long long>(c.steps),
+               static_cast<unsigned long long>(c.seed), c.out.c_str(),
+               o.resume ? (" (resumed at " + std::to_string(start_steps) + ")").c_str() : "");
+  tr.on_progress = [&](const train::Progress& p) {
+    if (!live) return;
+    const auto now = Clock::now();
+    if (now - last_print < std::chrono::milliseconds(500) && p.env_steps < p.total_steps) return;
+    last_print = now;
+    // Rate over the last ~30 s of the current phase: the prefill runs thousands
+    // of times faster than training, so the run's average would promise far too
+    // early an end.
+    if (p.prefilling != in_prefill) {
+      in_prefill = p.prefilling;
+      window.clear();
+    }
+    window.push_back({now, p.env_steps});
+    while (window.size() > 2 && now - window.front().first > std::chrono::seconds(30)) window.pop_front();
+    const double span = std::chrono::duration<double>(now - window.front().first).count();
+    const double rate = span > 0 ? double(p.env_steps - window.front().second) / span : 0;  // 0 until two samples
+    const double eta = rate > 0 ? double(p.total_steps - p.env_steps) / rate : -1;
+    char ep[96] = "no episode yet";
+    if (p.has_episode) std::snprintf(ep, sizeof ep, "last ep return %.2f cost %.0f", p.last_return, p.last_cost);
+    std::fprintf(stderr, "\r  %lld/%lld env steps %5.1f%%  %.1f steps/s  ETA %s  %s%lld updates  %s  lambda %.3g   ",
+                 static_cast<long long>(p.env_steps), static_cast<long long>(p.total_steps),
+                 100.0 * double(p.env_steps) / double(p.total_steps), rate, clock_text(eta).c_str(),
+                 p.prefilling ? "prefill  " : "", static_cast<long long>(p.updates), ep, p.lambda);
+    std::fflush(stderr);
+  };
+  std::signal(SIGINT, pig_on_signal);
+  std::signal(SIGTERM, pig_on_signal);
+  const train::RunEnd end = tr.run(&g_stop);
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+  const double el = std::chrono::duration<double>(Clock::now() - t0).count();
+  if (live) std::fputc('\n', stderr);
+  const train::Progress p = tr.progress();
+  std::printf("pig train: %s at %lld/%lld env steps after %s (%.1f env steps/s, %lld updates, %.2f updates/s)\n",
+              end == train::RunEnd::Stopped ? "stopped by signal, checkpoint saved" : "finished",
+              static_cast<long long>(p.env_steps), static_cast<long long>(p.total_steps), clock_text(el).c_str(),
+              el > 0 ? double(p.env_steps - start_steps) / el : 0.0, static_cast<long long>(p.updates),
+              el > 0 ? double(p.updates) / el : 0.0);
+  if (p.has_episode) std::printf("  last episode: return %.3f, cost %.1f\n", p.last_return, p.last_cost);
+  const train::EvalResult& ev = tr.last_eval();
+  if (ev.episodes > 0)
+    std::printf("  last eval (%d episodes): return %.3f +- %.3f, cost %.2f +- %.2f\n", ev.episodes, ev.return_mean,
+                ev.return_std, ev.cost_mean, ev.cost_std);
+  if (tr.non_finite() > 0) {
+    std::printf("  warning: %llu metric values were NaN or Inf (written as null)\n",
+                static_cast<unsigned long long>(tr.non_finite()));
+    return kExitFailure;
+  }
+  if (end == train::RunEnd::Stopped) std::printf("  continue with the same flags and --resume\n");
+  return kExitOk;
+}
+
+template <class Agent, class ObsKind>
+int eval_with(const train::TrainConfig& c, int episodes, bool has_seed, std::uint64_t seed) {
+  using Tr = train::Trainer<Agent, ObsKind, train::kGoal1Privileged>;
+  train::TrainConfig e = c;
+  e.replay_capacity = std::max<std::int64_t>(c.prefill, Agent::WM::B * Agent::WM::T);  // eval stores nothing
+  const std::string dir = e.out;
+  e.out.clear();  // writes nothing into the run
+  Tr tr(e);
+  tr.load_agent((std::filesystem::path(dir) / "checkpoint.bin").string());
+  if (has_seed) tr.seed_eval(seed);
+  const auto t0 = std::chrono::steady_clock::now();
+  const train::EvalResult r = tr.evaluate(episodes);
+  const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("pig eval: %s (%s, %s %s, %d episodes, %.1f s)\n", dir.c_str(), c.task.c_str(), c.preset.c_str(),
+              c.obs.c_str(), r.episodes, el);
+  std::printf("  return %.3f +- %.3f\n  cost   %.3f +- %.3f\n  (mean +- std over episodes; cost limit %g)\n",
+              r.return_mean, r.return_std, r.cost_mean, r.cost_std, c.cost_limit);
+  return kExitOk;
+}
+
+/// Writes the deployed parts (encoder, naive RSSM, actor) of the run's
+/// checkpoint into a controller file (deploy/controller.hpp).
+template <class Agent, class ObsKind, class Cfg, template <class, int> class CodecT>
+int export_with(const train::TrainConfig& c, const std::string& out) {
+  using Tr = train::Trainer<Agent, ObsKind, train::kGoal1Privileged>;
+  using Ctl = deploy::Controller<Cfg, CodecT>;
+  static_assert(std::is_same_v<typename Ctl::Actor, typename Agent::AC::Actor>, "the controller's actor is the agent's");
+  train::TrainConfig e = c;
+  e.replay_capacity = std::max<std::int64_t>(c.prefill, Agent::WM::B * Agent::WM::T);
+  const std::string dir = e.out;
+  e.out.clear();
+  Tr tr(e);
+  tr.load_agent((std::filesystem::path(dir) / "checkpoint.bin").string());
+  auto& wm = tr.agent().world_model().set;
+  Ctl::save(out, wm.codec.enc, wm.rssm, tr.agent().actor_critic().actor.set);
+  Ctl check(out);  // read back: the file loads and its first action is finite
+  const std::size_t bytes = static_cast<std::size_t>(std::filesystem::file_size(out));
+  std::printf("pig export: %s (%s, %s %s) -> %s (%zu bytes: encoder, naive RSSM, actor)\n", dir.c_str(),
+              c.method.c_str(), c.preset.c_str(), c.obs.c_str(), out.c_str(), bytes);
+  return kExitOk;
+}
+
+template <class Agent, class ObsKind, class Cfg, template <class, int> class CodecT>
+int run_job(const Job& job) {
+  switch (job.kind) {
+    case Job::Train:
+      return train_with<Agent, ObsKind>(job.train);
+    case Job::Eval:
+      return eval_with<Agent, ObsKind>(job.train.cfg, job.episodes, job.has_seed, job.seed);
+    case Job::Export:
+      return export_with<Agent, ObsKind, Cfg, CodecT>(job.train.cfg, job.export_path);
+  }
+  return kExitFailure;
+}
+
+}  // namespace pig::tools
