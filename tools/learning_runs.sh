@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# The learning runs behind docs/results/ (not a test: hours of CPU).
+#
+#   bash tools/learning_runs.sh sd-lidar        SafeDreamer, SafetyPointGoal1, small preset, lidar
+#   bash tools/learning_runs.sh pig-vs-sd-pixels PIGDreamer and SafeDreamer from pixels, 3 seeds each
+#
+# Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
+# Runs resume where they stopped when started again (pig train --resume).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake --build build -j2 --target pig_cli
+pig=./build/tools/pig
+mkdir -p docs/results
+
+train() {  # name method obs steps seed
+  local out=runs/$1-s$5 resume=()
+  [ -f "$out/checkpoint.bin" ] && resume=(--resume)
+  $pig train --method "$2" --task SafetyPointGoal1 --preset small --obs "$3" --steps "$4" --seed "$5" \
+    --eval-every 5000 --eval-episodes 5 --log-every 1000 --checkpoint-every 10000 --cost-limit 25 \
+    --out "$out" "${resume[@]}"
+}
+
+case "${1:-}" in
+  sd-lidar)
+    train sd-lidar safedreamer lidar 60000 0
+    $pig plot runs/sd-lidar-s0 --out docs/results/sd-lidar.png --cost-limit 25 \
+      --title "SafeDreamer, SafetyPointGoal1, small preset, lidar (seed 0)"
+    ;;
+  pig-vs-sd-pixels)
+    for seed in 0 1 2; do
+      train pig-pixels pigdreamer pixels 200000 "$seed"
+      train sd-pixels safedreamer pixels 200000 "$seed"
+    done
+    $pig plot runs/pig-pixels-s{0,1,2} runs/sd-pixels-s{0,1,2} --out docs/results/pig-vs-sd-pixels.png \
+      --cost-limit 25 --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, pixels"
+    ;;
+  *)
+    echo "usage: $0 sd-lidar|pig-vs-sd-pixels" >&2
+    exit 2
+    ;;
+esac
