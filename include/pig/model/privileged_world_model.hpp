@@ -367,7 +367,7 @@ struct PrivilegedWorldModel {
 
   static WorldModelMetrics loss(const Params& p, const LossConfig& cfg, Rng& rng, Work& w) {
     Codec::encode(p.codec, w.obs.map(), w.embed.map(), w.enc);
-    double entropy_sum =
+    const double entropy_sum =
         Seq::forward(p.rssm, cfg.kl, w.embed.map(), w.act_prev.map(), w.first.map(), rng, w.frozen, w.seq);
     w.feat.map().template topRows<F>() = w.seq.feat.map();
     if constexpr (V::privileged) {
@@ -394,18 +394,9 @@ struct PrivilegedWorldModel {
       Mse::loss(w.ew.pred.map(), w.ew.target.map(), w.ew.loss.map());
     }
 
-    WorldModelMetrics m;
+    WorldModelMetrics m = Base::base_metrics(cfg, w, entropy_sum);
     const double n = BT;
     auto mean = [n](const auto& t) { return t.map().template cast<double>().sum() / n; };
-    m.kl = mean(w.seq.l_kl);
-    m.kl_loss = mean(w.seq.l_klloss);
-    m.decoder = mean(w.l_dec);
-    m.reward = mean(w.l_rew);
-    m.cost = mean(w.l_cost);
-    m.cont = mean(w.l_cont);
-    m.post_entropy = entropy_sum / n;
-    m.loss = m.kl_loss + cfg.decoder_scale * m.decoder + cfg.reward_scale * m.reward + cfg.cost_scale * m.cost +
-             cfg.cont_scale * m.cont;
     if constexpr (V::decode_priv) {
       m.naive_priv_decoder = mean(w.pdw.loss);
       m.loss += cfg.priv_decoder_scale * m.naive_priv_decoder;

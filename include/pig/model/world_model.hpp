@@ -224,18 +224,7 @@ struct WorldModel {
     heads_loss<RewardHead, ContHead>(p, cfg, feat, w);
     Codec::decode_loss(p.codec, feat, w.obs.map(), w.l_dec.map(), w.dec);
 
-    WorldModelMetrics m;
-    const double n = BT;
-    m.kl = w.seq.l_kl.map().template cast<double>().sum() / n;
-    m.kl_loss = w.seq.l_klloss.map().template cast<double>().sum() / n;
-    m.decoder = w.l_dec.map().template cast<double>().sum() / n;
-    m.reward = w.l_rew.map().template cast<double>().sum() / n;
-    m.cost = w.l_cost.map().template cast<double>().sum() / n;
-    m.cont = w.l_cont.map().template cast<double>().sum() / n;
-    m.post_entropy = entropy_sum / n;  // 0 in frozen mode (not recomputed there)
-    m.loss = m.kl_loss + cfg.decoder_scale * m.decoder + cfg.reward_scale * m.reward + cfg.cost_scale * m.cost +
-             cfg.cont_scale * m.cont;
-    return m;
+    return base_metrics(cfg, w, entropy_sum);
   }
 
   /// Gradients of loss() (same w, unchanged since) into g (+=).
@@ -288,6 +277,25 @@ struct WorldModel {
         w.cont(0, j) = rb.is_terminal[static_cast<std::size_t>(j)] ? S(0) : S(1);
         w.first(0, j) = (t == 0 || first) ? S(1) : S(0);
       }
+  }
+
+  /// Mean over the B·T columns of SafeDreamer's loss terms (naive KL, decoder,
+  /// heads) and their weighted sum; the privileged models add their own terms.
+  template <class W>
+  static WorldModelMetrics base_metrics(const LossConfig& cfg, const W& w, double entropy_sum) {
+    WorldModelMetrics m;
+    const double n = BT;
+    auto mean = [n](const auto& t) { return t.map().template cast<double>().sum() / n; };
+    m.kl = mean(w.seq.l_kl);
+    m.kl_loss = mean(w.seq.l_klloss);
+    m.decoder = mean(w.l_dec);
+    m.reward = mean(w.l_rew);
+    m.cost = mean(w.l_cost);
+    m.cont = mean(w.l_cont);
+    m.post_entropy = entropy_sum / n;  // 0 in frozen mode (not recomputed there)
+    m.loss = m.kl_loss + cfg.decoder_scale * m.decoder + cfg.reward_scale * m.reward + cfg.cost_scale * m.cost +
+             cfg.cont_scale * m.cont;
+    return m;
   }
 
   /// Reward, cost and continue losses on features `feat` (In x BT) (heads of
