@@ -9,9 +9,11 @@
 //   BM_ControllerStep/Small              one deploy::Controller::step from a 64x64
 //                                        frame (uint8 -> encoder -> posterior -> actor)
 //
-// Methods: safedreamer, pigdreamer, pig_norep, informed_dreamer. The paper
-// reports +22-28% training time for PIGDreamer over SafeDreamer on a GPU
-// (Scaffolder +69%; not implemented here yet). Target for the controller:
+// Methods: safedreamer, pigdreamer, pig_norep, informed_dreamer, scaffolder
+// (its actor-critic update is both of its actor-critics: the target actor in
+// Nested Latent Imagination and the exploration actor in the full model). The
+// paper reports +22-28% training time for PIGDreamer over SafeDreamer on a GPU
+// and +69% for Scaffolder. Target for the controller:
 // <= 120 us, allocs 0. FLOPS: GEMM work only (model_flops.hpp).
 
 #include <benchmark/benchmark.h>
@@ -23,6 +25,7 @@
 #include "bench_util.hpp"
 #include "model_flops.hpp"
 #include "pig/agent/actor_critic.hpp"
+#include "pig/agent/scaffolder.hpp"
 #include "pig/deploy/controller.hpp"
 #include "pig/model/image_codec.hpp"
 #include "pig/model/privileged_world_model.hpp"
@@ -40,7 +43,27 @@ using PWM = pig::model::PrivilegedWorldModel<Cfg, ImageCodec, kPriv, V>;
 using PIG = PWM<pig::model::PigDreamerVariant>;
 using NoRep = PWM<pig::model::PigNoRepVariant>;
 using Informed = PWM<pig::model::InformedDreamerVariant>;
+using Scaff = PWM<pig::model::ScaffolderVariant>;
 using Spec = pig::train::ReplaySpec<Cfg::image * Cfg::image * Cfg::channels, 0, kPriv, Cfg::action>;
+
+/// Scaffolder's exploration actor-critic (heads on f^+, WM::HR0 != 0); nothing for the others.
+struct NoExplore {
+  struct Metrics {
+    double actor_loss = 0;
+  };
+  template <class... Args>
+  Metrics update(Args&&...) {
+    return {};
+  }
+};
+template <class WM, bool = (WM::HR0 != 0)>
+struct ExploreOf {
+  using type = NoExplore;
+};
+template <class WM>
+struct ExploreOf<WM, true> {
+  using type = pig::agent::ActorCritic<Cfg, pig::agent::ExploreView<WM>>;
+};
 
 template <class WM>
 struct Rig {
@@ -51,6 +74,7 @@ struct Rig {
   pig::AdamGroup<typename WM::Params> adam{"world_model", pig::AdamConfig{}};
   pig::Rng rng{4};
   std::unique_ptr<pig::agent::ActorCritic<Cfg, WM>> ac;
+  std::unique_ptr<typename ExploreOf<WM>::type> xac;  // Scaffolder only
   bool wm_warm = false, ac_warm = false;
   Rig() {
     WM::init(p.set, rng);
@@ -67,6 +91,8 @@ struct Rig {
     WM::load(*batch, w->set);
     WM::loss(p.set, cfg, rng, w->set);
     ac = std::make_unique<pig::agent::ActorCritic<Cfg, WM>>(pig::agent::ActorCriticConfig{}, rng);
+    if constexpr (WM::HR0 != 0)
+      xac = std::make_unique<typename ExploreOf<WM>::type>(pig::agent::ActorCriticConfig{}, rng);
   }
   double wm_step() {
     g.buffer.set_zero();
@@ -98,6 +124,7 @@ void ac_train(benchmark::State& state, double flops) {
       [&] {
         const auto m = r.ac->update(r.p.set, r.w->set, r.rng);
         benchmark::DoNotOptimize(m.actor_loss);
+        if (r.xac) benchmark::DoNotOptimize(r.xac->update(r.p.set, r.w->set, r.rng).actor_loss);
       },
       r.ac_warm ? 0 : 2);
   r.ac_warm = true;
@@ -110,7 +137,9 @@ void BM_WM_Informed(benchmark::State& s) { wm_train<Informed>(s, privileged_wm_f
 BENCHMARK(BM_WM_SD)->Name("BM_WorldModelTrain/Small/safedreamer")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WM_PIG)->Name("BM_WorldModelTrain/Small/pigdreamer")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WM_NoRep)->Name("BM_WorldModelTrain/Small/pig_norep")->Unit(benchmark::kMillisecond);
+void BM_WM_Scaff(benchmark::State& s) { wm_train<Scaff>(s, privileged_wm_flops(true, false, true, true)); }
 BENCHMARK(BM_WM_Informed)->Name("BM_WorldModelTrain/Small/informed_dreamer")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WM_Scaff)->Name("BM_WorldModelTrain/Small/scaffolder")->Unit(benchmark::kMillisecond);
 
 void BM_AC_SD(benchmark::State& s) { ac_train<SD>(s, imagination_ac_flops(kF, 1)); }
 void BM_AC_PIG(benchmark::State& s) { ac_train<PIG>(s, imagination_ac_flops(2 * kF, 2)); }
@@ -119,7 +148,11 @@ void BM_AC_Informed(benchmark::State& s) { ac_train<Informed>(s, imagination_ac_
 BENCHMARK(BM_AC_SD)->Name("BM_ActorCriticTrain/Small/safedreamer")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_AC_PIG)->Name("BM_ActorCriticTrain/Small/pigdreamer")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_AC_NoRep)->Name("BM_ActorCriticTrain/Small/pig_norep")->Unit(benchmark::kMillisecond);
+void BM_AC_Scaff(benchmark::State& s) {
+  ac_train<Scaff>(s, imagination_ac_flops(2 * kF, 2, kF, nli_step_macs()) + imagination_ac_flops(kF, 1));
+}
 BENCHMARK(BM_AC_Informed)->Name("BM_ActorCriticTrain/Small/informed_dreamer")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_AC_Scaff)->Name("BM_ActorCriticTrain/Small/scaffolder")->Unit(benchmark::kMillisecond);
 
 /// The controller from a file written by Controller::save of a freshly
 /// initialised PIGDreamer's deployed parts (weights do not change the cost).

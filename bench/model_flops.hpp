@@ -118,35 +118,52 @@ constexpr double policy_flops(double enc_total, double embed) {
 /// SafeDreamer's update plus, when `privileged`, Enc^+ (MLP on i), RSSM^+
 /// (img_step and posterior on e^+) and Dec^+ (f^+ -> i), with the heads on
 /// f^± (2F inputs); `oracle`: the oracle posterior over [h; e^-; e^+];
-/// `decode_priv`: Dec^-_vec (F -> i).
-constexpr double privileged_wm_flops(bool privileged, bool oracle, bool decode_priv) {
-  const double hf = privileged ? 2 * kF : kF;
+/// `decode_priv`: Dec^-_vec (F -> i); `full`: Scaffolder's full model, a second
+/// CNN encoder and decoder of o on RSSM^+ (e^+ = [Enc^+(i); Enc^+_img(o)]), the
+/// heads on f^+ alone, and the embed head f^+ -> e^- (its input is sg).
+constexpr double privileged_wm_flops(bool privileged, bool oracle, bool decode_priv, bool full = false) {
+  const double hf = privileged && !full ? 2 * kF : kF;
   const MlpMacs bins = mlp_macs(hf, Cfg::units, Cfg::head_layers, Cfg::bins);
   const MlpMacs cont = mlp_macs(hf, Cfg::units, Cfg::head_layers, 1);
   const MlpMacs penc = mlp_macs(kPriv, Cfg::vec_units, Cfg::vec_layers, 0);
   const double pdec = mlp_macs(kF, Cfg::vec_units, Cfg::vec_layers, kPriv).total;
+  const MlpMacs embed_head = mlp_macs(kF, Cfg::units, Cfg::head_layers, embed_size());
   double fwd = encoder_macs().total + img_step_macs() + posterior_macs(embed_size()) + 2 * bins.total + cont.total +
                decoder_macs();
   double skipped = encoder_macs().first;
   if (privileged) {
-    fwd += penc.total + img_step_macs() + posterior_macs(Cfg::vec_units) + pdec;
+    fwd += penc.total + img_step_macs() + posterior_macs(Cfg::vec_units + (full ? embed_size() : 0)) + pdec;
     skipped += penc.first;
+  }
+  if (full) {
+    fwd += encoder_macs().total + decoder_macs() + embed_head.total;
+    skipped += encoder_macs().first + embed_head.first;
   }
   if (oracle) fwd += posterior_macs(embed_size() + Cfg::vec_units);
   if (decode_priv) fwd += pdec;
   return 2.0 * (fwd + 2 * fwd - skipped) * Cfg::batch * Cfg::seq;
 }
 
-/// Actor-critic update with heads and critics on `hf` inputs and `rssms`
-/// RSSMs stepped per imagined step (2 for Twisted Imagination).
-constexpr double imagination_ac_flops(double hf, int rssms) {
+/// Actor-critic update with critics on `hf` inputs, the reward/cost/continue
+/// heads on `head_hf` (0: hf) inputs, `rssms` RSSM prior steps and `extra`
+/// further MACs per imagined column and step (Nested Latent Imagination's
+/// embed head and naive posterior).
+constexpr double imagination_ac_flops(double hf, int rssms, double head_hf = 0, double extra = 0) {
   constexpr double n = Cfg::imag_starts, h = Cfg::horizon, nc = (Cfg::horizon + 1) * n, hn = h * n;
-  const MlpMacs bins = mlp_macs(hf, Cfg::units, Cfg::head_layers, Cfg::bins);
-  const MlpMacs cont = mlp_macs(hf, Cfg::units, Cfg::head_layers, 1);
-  const double fwd = actor_head().total * nc + rssms * img_step_macs() * hn + (6 * bins.total + cont.total) * nc;
-  const double bwd = 4 * bins.total * nc + rssms * img_step_macs() * hn +
-                     (2 * actor_head().total - actor_head().first) * hn + 2 * (2 * bins.total - bins.first) * nc;
+  const MlpMacs crit = mlp_macs(hf, Cfg::units, Cfg::head_layers, Cfg::bins);
+  const MlpMacs bins = mlp_macs(head_hf > 0 ? head_hf : hf, Cfg::units, Cfg::head_layers, Cfg::bins);
+  const MlpMacs cont = mlp_macs(head_hf > 0 ? head_hf : hf, Cfg::units, Cfg::head_layers, 1);
+  const double step = rssms * img_step_macs() + extra;
+  const double fwd = actor_head().total * nc + step * hn + (2 * bins.total + 4 * crit.total + cont.total) * nc;
+  const double bwd = (2 * bins.total + 2 * crit.total) * nc + step * hn +
+                     (2 * actor_head().total - actor_head().first) * hn + 2 * (2 * crit.total - crit.first) * nc;
   return 2.0 * (fwd + bwd);
+}
+
+/// Nested Latent Imagination's extra work per imagined step: the embed head on
+/// f^+ and the naive posterior on its prediction.
+constexpr double nli_step_macs() {
+  return mlp_macs(kF, Cfg::units, Cfg::head_layers, embed_size()).total + posterior_macs(embed_size());
 }
 
 }  // namespace pig::bench::flops

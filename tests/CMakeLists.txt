@@ -21,14 +21,11 @@ function(pig_test_area area)
   add_executable(${exe} ${srcs} $<TARGET_OBJECTS:pig_test_main> $<TARGET_OBJECTS:pig_alloc_counter>)
   target_include_directories(${exe} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
   target_link_libraries(${exe} PRIVATE doctest::doctest pig_warnings ${ARGN})
-  # -O2 keeps double-precision gradient checks quick; -ffp-contract=off keeps results
-  # independent of FMA contraction decisions (Box2D does the same for determinism).
-  # Sanitizer builds use -O1 (the usual ASan level; compiles much faster on 2 cores).
-  if(PIG_SANITIZE)
-    target_compile_options(${exe} PRIVATE -O1 -ffp-contract=off ${PIG_SAN_FLAGS})
-  else()
-    target_compile_options(${exe} PRIVATE -O2 -ffp-contract=off)
-  endif()
+  # -O1: the tests' run time is seconds either way, their compile time (template
+  # instantiation on 2 cores) is not, and -O1 compiles about a third faster than -O2;
+  # it is also the usual ASan level. -ffp-contract=off keeps results independent of
+  # FMA contraction decisions (Box2D does the same for determinism).
+  target_compile_options(${exe} PRIVATE -O1 -ffp-contract=off ${PIG_SAN_FLAGS})
   target_link_options(${exe} PRIVATE ${PIG_SAN_FLAGS})
   target_compile_definitions(${exe} PRIVATE PIG_TEST_DATA_DIR="${CMAKE_CURRENT_BINARY_DIR}/data_${area}")
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/data_${area})
@@ -112,6 +109,22 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
            COMMAND sh -c "grep '\"kind\": \"train\"' \"$0\" | tail -1 | grep '\"align\": [0-9]' | grep '\"priv_kl\": [0-9]' | grep -q '\"naive_priv_decoder\": [0-9]'"
                    ${cli_pig_run}/metrics.jsonl)
   set_tests_properties("cli: pigdreamer logs its align and privileged terms" PROPERTIES FIXTURES_REQUIRED pig_cli_pig_run)
+  # Scaffolder and Distill: at action repeat 1, 1200 env steps span the end of the
+  # first 1000-step episode (the exploration actor's / teacher's, after the prefill)
+  # and the start of the second (the deployed actor's); the extra terms are logged.
+  foreach(m scaffolder distill)
+    add_test(NAME "cli: train ${m} tiny pixels"
+             COMMAND ${cli_pig} train --method ${m} --preset tiny --obs pixels --steps 1200 --action-repeat 1
+                     --train-ratio 2 --eval-every 1200 --eval-episodes 1 --log-every 400 --seed 1 --quiet
+                     --out ${CMAKE_CURRENT_BINARY_DIR}/data_cli/${m})
+    set_tests_properties("cli: train ${m} tiny pixels" PROPERTIES FIXTURES_REQUIRED pig_cli_clean
+                         FIXTURES_SETUP pig_cli_${m} PASS_REGULAR_EXPRESSION "finished at 1200/1200")
+    add_test(NAME "cli: ${m} logs its privileged-model and exploration terms"
+             COMMAND sh -c "grep '\"kind\": \"train\"' \"$0\" | tail -1 | grep '\"priv_decoder\": [0-9]' | grep -q '\"explore_entropy\": [-0-9]'"
+                     ${CMAKE_CURRENT_BINARY_DIR}/data_cli/${m}/metrics.jsonl)
+    set_tests_properties("cli: ${m} logs its privileged-model and exploration terms" PROPERTIES
+                         FIXTURES_REQUIRED pig_cli_${m})
+  endforeach()
   add_test(NAME "cli: export" COMMAND ${cli_pig} export --run ${cli_pig_run} --out ${cli_pig_run}/policy.bin)
   set_tests_properties("cli: export" PROPERTIES FIXTURES_REQUIRED pig_cli_pig_run FIXTURES_SETUP pig_cli_policy
                        PASS_REGULAR_EXPRESSION "encoder, naive RSSM, actor")
@@ -135,7 +148,6 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   endfunction()
   pig_cli_expect("bad flag exits 2" 2 "unknown flag --bogus" train --bogus 1 --out ${cli_run}_x)
   pig_cli_expect("bad number exits 2" 2 "needs an integer" train --steps ten --out ${cli_run}_x)
-  pig_cli_expect("scaffolder not implemented exits 2" 2 "not implemented yet" train --method scaffolder --out ${cli_run}_x)
   pig_cli_expect("unknown method exits 2" 2 "unknown method .bogus" train --method bogus --out ${cli_run}_x)
   pig_cli_expect("method not compiled for preset exits 2" 2 "not compiled" train --method pig_norep --preset tiny
                  --out ${cli_run}_x)

@@ -5,6 +5,12 @@ if(tool_srcs)
   set_target_properties(pig_cli PROPERTIES OUTPUT_NAME pig)
   target_include_directories(pig_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(pig_cli PRIVATE pig::env pig_fast)
+  # The CLI smoke tests run only Tiny models: tools/test.sh turns this on to halve
+  # the tool's compile time; the default build carries every preset.
+  option(PIG_CLI_TINY_ONLY "compile only the Tiny-preset models into the pig tool" OFF)
+  if(PIG_CLI_TINY_ONLY)
+    target_compile_definitions(pig_cli PRIVATE PIG_CLI_TINY_ONLY=1)
+  endif()
   install(TARGETS pig_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 # pig plot finds tools/plot.py in the source tree it was built from (or beside the binary).

@@ -15,14 +15,17 @@ int run_safedreamer(const Job& job) {
   using train::Goal1Lidar;
   const std::string& preset = job.train.cfg.preset;
   const std::string& obs = job.train.cfg.obs;
+#if !PIG_CLI_TINY_ONLY
   if (preset == "small" && obs == "pixels")
     return run_job<agent::SafeDreamer<Small, ImageCodec>, train::PixelObs<Small::image>, Small, ImageCodec>(job);
   if (preset == "small" && obs == "lidar")
     return run_job<agent::SafeDreamer<Small, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Small, Goal1Lidar>(job);
+#endif
   if (preset == "tiny" && obs == "lidar")
     return run_job<agent::SafeDreamer<Tiny, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Tiny, Goal1Lidar>(job);
   throw NotCompiled("method 'safedreamer' with preset '" + preset + "' and obs '" + obs +
-                    "' is not compiled into this binary (compiled: small pixels, small and tiny lidar)");
+                    "' is not compiled into this binary (compiled: " +
+                    std::string(PIG_CLI_TINY_ONLY ? "tiny lidar" : "small pixels, small and tiny lidar") + ")");
 }
 
 }  // namespace pig::tools

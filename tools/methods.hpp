@@ -6,6 +6,13 @@
 
 #include <string>
 
+// PIG_CLI_TINY_ONLY=1 (CMake option PIG_CLI_TINY_ONLY, set by tools/test.sh):
+// the method runners compile only their Tiny-preset models, the ones the CLI
+// smoke tests run; the default build carries every preset listed in `pig train --help`.
+#ifndef PIG_CLI_TINY_ONLY
+#define PIG_CLI_TINY_ONLY 0
+#endif
+
 namespace pig::tools {
 
 struct Job;
@@ -15,6 +22,8 @@ int run_pigdreamer(const Job& job);
 int run_pig_norep(const Job& job);
 int run_pig_nli(const Job& job);
 int run_informed_dreamer(const Job& job);
+int run_scaffolder(const Job& job);
+int run_distill(const Job& job);
 
 struct Method {
   const char* name;
@@ -29,9 +38,10 @@ inline constexpr Method kMethods[] = {
     {"informed_dreamer", &run_informed_dreamer, "Informed-Dreamer: SafeDreamer whose decoder also reconstructs i"},
     {"pig_norep", &run_pig_norep, "PIGDreamer without the oracle alignment (ablation)"},
     {"pig_nli", &run_pig_nli, "PIGDreamer with Nested Latent Imagination instead of Twisted (ablation)"},
+    {"scaffolder", &run_scaffolder,
+     "Scaffolder: full model on o and i, exploration actor, Nested Latent Imagination for the target actor"},
+    {"distill", &run_distill,
+     "Distill: a teacher on the privileged model, behaviour-cloned into the camera-only student"},
 };
-
-/// Methods of the paper this build does not implement yet (named in errors).
-inline constexpr const char* kMethodsNotImplemented[] = {"scaffolder", "distill"};
 
 }  // namespace pig::tools

@@ -155,7 +155,7 @@ template <class Agent, class ObsKind, class Cfg, template <class, int> class Cod
 int export_with(const train::TrainConfig& c, const std::string& out) {
   using Tr = train::Trainer<Agent, ObsKind, train::kGoal1Privileged>;
   using Ctl = deploy::Controller<Cfg, CodecT>;
-  static_assert(std::is_same_v<typename Ctl::Actor, typename Agent::AC::Actor>, "the controller's actor is the agent's");
+  static_assert(std::is_same_v<typename Ctl::Actor, typename Agent::Actor>, "the controller's actor is the agent's");
   train::TrainConfig e = c;
   e.replay_capacity = std::max<std::int64_t>(c.prefill, Agent::WM::B * Agent::WM::T);
   const std::string dir = e.out;
@@ -163,7 +163,7 @@ int export_with(const train::TrainConfig& c, const std::string& out) {
   Tr tr(e);
   tr.load_agent((std::filesystem::path(dir) / "checkpoint.bin").string());
   auto& wm = tr.agent().world_model().set;
-  Ctl::save(out, wm.codec.enc, wm.rssm, tr.agent().actor_critic().actor.set);
+  Ctl::save(out, wm.codec.enc, wm.rssm, tr.agent().deployed_actor().set);
   Ctl check(out);  // read back: the file loads and its first action is finite
   const std::size_t bytes = static_cast<std::size_t>(std::filesystem::file_size(out));
   std::printf("pig export: %s (%s, %s %s) -> %s (%zu bytes: encoder, naive RSSM, actor)\n", dir.c_str(),

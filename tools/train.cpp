@@ -43,9 +43,10 @@ const char* train_usage() {
          "DIR/metrics.jsonl, DIR/checkpoint.bin and DIR/replay.bin.\n"
          "\n"
          "  --method M          pigdreamer (default) | safedreamer | informed_dreamer | pig_norep | pig_nli\n"
-         "                      compiled: pigdreamer small|tiny pixels; safedreamer small pixels,\n"
-         "                      small|tiny lidar; informed_dreamer, pig_norep, pig_nli small pixels\n"
-         "                      (scaffolder and distill are not implemented yet)\n"
+         "                      | scaffolder | distill\n"
+         "                      compiled: pigdreamer, scaffolder, distill small|tiny pixels; safedreamer\n"
+         "                      small pixels, small|tiny lidar; informed_dreamer, pig_norep, pig_nli\n"
+         "                      small pixels\n"
          "  --task NAME         task (default SafetyPointGoal1; the SafetyPointGoal1 record layout)\n"
          "  --preset P          small (CPU default) | tiny (tests)\n"
          "  --obs O             pixels (64x64 camera on small, 16x16 on tiny) | lidar (default pixels)\n"
@@ -73,8 +74,6 @@ const Method& find_method(const std::string& name) {
     if (name == m.name) return m;
   std::string known;
   for (const Method& m : kMethods) known += std::string(known.empty() ? "" : ", ") + m.name;
-  for (const char* n : kMethodsNotImplemented)
-    if (name == n) throw UsageError("method '" + name + "' is not implemented yet (implemented: " + known + ")");
   throw UsageError("unknown method '" + name + "' (known: " + known + ")");
 }
 

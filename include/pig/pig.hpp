@@ -47,12 +47,14 @@
 #include "pig/model/world_model.hpp"
 
 #include "pig/agent/actor_critic.hpp"
+#include "pig/agent/distill.hpp"
 #include "pig/agent/lagrangian.hpp"
 #include "pig/agent/lambda_return.hpp"
 #include "pig/agent/pig_dreamer.hpp"
 #include "pig/agent/policy.hpp"
 #include "pig/agent/return_norm.hpp"
 #include "pig/agent/safe_dreamer.hpp"
+#include "pig/agent/scaffolder.hpp"
 #include "pig/deploy/controller.hpp"
 
 #include "pig/train/metrics.hpp"

@@ -33,6 +33,8 @@
 #include <Eigen/Core>
 #include <array>
 #include <memory>
+#include <string>
+#include <type_traits>
 
 #include "pig/agent/lagrangian.hpp"
 #include "pig/agent/lambda_return.hpp"
@@ -41,6 +43,7 @@
 #include "pig/core/tensor_set.hpp"
 #include "pig/dist/bernoulli.hpp"
 #include "pig/dist/normal_head.hpp"
+#include "pig/io/checkpoint.hpp"
 #include "pig/model/heads.hpp"
 #include "pig/optim/adam.hpp"
 #include "pig/optim/ema.hpp"
@@ -94,6 +97,14 @@ struct ActorCritic {
   using Normal = NormalHead<S, A, N>;
   using Two = typename WM::Two;
   using Norm = ReturnNormalizer<S, H * N>;
+  using RewardHead = typename WM::RewardHead;
+  /// The reward and cost heads may read fewer rows than the critics
+  /// (Scaffolder's heads on f^+, WM::heads_in); they then need their own workspace.
+  static constexpr bool kHeadsShareShape = std::is_same_v<RewardHead, Critic>;
+  struct NoWorkspace {
+    template <class Fn>
+    void each(Fn&&) {}
+  };
 
   struct Work {
     using Scalar = S;
@@ -119,6 +130,7 @@ struct ActorCritic {
     Tensor<S, Bins, NC> dlogits;
     Tensor<S, HF, NC> dfeat;
     typename Critic::template Workspace<NC> head_w;
+    std::conditional_t<kHeadsShareShape, NoWorkspace, typename RewardHead::template Workspace<NC>> rhead_w;
     typename Actor::template Workspace<N> actor_w;
     Tensor<S, 2 * A, N> dout;
     Tensor<S, A, N> da;
@@ -187,6 +199,7 @@ struct ActorCritic {
       f("dlogits", dlogits);
       f("dfeat", dfeat);
       f("head_w", head_w);
+      if constexpr (!kHeadsShareShape) f("rhead_w", rhead_w);
       f("actor_w", actor_w);
       f("dout", dout);
       f("da", da);
@@ -272,6 +285,24 @@ struct ActorCritic {
     return m;
   }
 
+  /// Registers the three trained groups, their optimizers, the slow copies,
+  /// the return normaliser and the multipliers under `prefix` (names as
+  /// "<prefix>actor", "<prefix>lagrangian.lambda", ...), so that a resumed run
+  /// continues bit-for-bit. Call sync_to_checkpoint() before saving and
+  /// sync_from_checkpoint() after loading.
+  void add_to(Checkpoint& ck, const std::string& prefix) {
+    ck.add(prefix + "actor", actor).add(prefix + "actor_opt", actor_opt);
+    ck.add(prefix + "critic", critic).add(prefix + "critic_opt", critic_opt).add(prefix + "critic_slow", critic_slow);
+    ck.add(prefix + "cost_critic", cost_critic)
+        .add(prefix + "cost_critic_opt", cost_critic_opt)
+        .add(prefix + "cost_critic_slow", cost_critic_slow);
+    ck.add_value(prefix + "retnorm", retnorm_state_);
+    ck.add_value(prefix + "lagrangian.lambda", lagrangian.lambda).add_value(prefix + "lagrangian.mu", lagrangian.mu);
+  }
+  /// The normaliser's state is not a plain field: copy it out / back in.
+  void sync_to_checkpoint() { retnorm_state_ = {retnorm.lo(), retnorm.hi()}; }
+  void sync_from_checkpoint() { retnorm.set_state(retnorm_state_.lo, retnorm_state_.hi); }
+
   /// Imagination and all losses from the selected starts, no gradients
   /// (finite-difference checks call this on the frozen surrogate).
   ActorCriticMetrics evaluate(const typename WM::Params& wm, Rng& rng) {
@@ -310,9 +341,9 @@ struct ActorCritic {
                                 w.feat.map().template middleCols<N>((k + 1) * N), rng, w.frozen, w.iw);
     }
     // Heads and critics over the whole stacked trajectory at once.
-    WM::RewardHead::forward(wm.reward, w.feat.map(), w.rew_l.map(), w.rew_c);
-    WM::RewardHead::forward(wm.cost, w.feat.map(), w.cost_l.map(), w.cost_c);
-    WM::ContHead::forward(wm.cont, w.feat.map(), w.cont_l.map(), w.cont_c);
+    RewardHead::forward(wm.reward, WM::heads_in(w.feat.map()), w.rew_l.map(), w.rew_c);
+    RewardHead::forward(wm.cost, WM::heads_in(w.feat.map()), w.cost_l.map(), w.cost_c);
+    WM::ContHead::forward(wm.cont, WM::heads_in(w.feat.map()), w.cont_l.map(), w.cont_c);
     Critic::forward(critic.set, w.feat.map(), w.crit_l.map(), w.crit_c);
     Critic::forward(cost_critic.set, w.feat.map(), w.ccrit_l.map(), w.ccrit_c);
     Critic::forward(critic_slow.slow().set, w.feat.map(), w.slow_l.map(), w.slow_c);
@@ -437,10 +468,10 @@ struct ActorCritic {
     lambda_return_backward(w.dcret.map(), w.disc.map(), lam, w.dc.map(), w.dcv.map());
     // Into the heads and critics (activation gradients only).
     w.dfeat.map().setZero();
-    head_backward(wm.reward, w.rew_c, w.rew_l, w, w.dr, 1);
-    head_backward(wm.cost, w.cost_c, w.cost_l, w, w.dc, 1);
-    head_backward(critic.set, w.crit_c, w.crit_l, w, w.dv, 0);
-    head_backward(cost_critic.set, w.ccrit_c, w.ccrit_l, w, w.dcv, 0);
+    head_backward<RewardHead>(wm.reward, w.rew_c, w.rew_l, w, w.dr, 1);
+    head_backward<RewardHead>(wm.cost, w.cost_c, w.cost_l, w, w.dc, 1);
+    head_backward<Critic>(critic.set, w.crit_c, w.crit_l, w, w.dv, 0);
+    head_backward<Critic>(cost_critic.set, w.ccrit_c, w.ccrit_l, w, w.dcv, 0);
     // Reverse sweep through the trajectory into the actions and the actor.
     const S eta = static_cast<S>(cfg.actent);
     for (int k = H; k >= 1; --k) {
@@ -468,16 +499,28 @@ struct ActorCritic {
   }
 
   /// dfeat += J^T of head mean at the columns given by the (rows x N) gradient
-  /// `g`, whose row k maps to trajectory block k + offset.
-  template <class P, class C, int Rows>
-  void head_backward(const P& p, const C& cache, Tensor<S, Bins, NC>& logits, Work& w, const Tensor<S, Rows, N>& g,
-                     int offset) {
+  /// `g`, whose row k maps to trajectory block k + offset. A world-model head
+  /// (L = RewardHead) reads and writes only its WM::heads_in rows.
+  template <class L, class C, int Rows>
+  void head_backward(const typename L::Params& p, const C& cache, Tensor<S, Bins, NC>& logits, Work& w,
+                     const Tensor<S, Rows, N>& g, int offset) {
     w.dm.map().setZero();
     for (int k = 0; k < Rows; ++k)
       for (int n = 0; n < N; ++n) w.dm(0, (k + offset) * N + n) = g(k, n);
     w.dlogits.map().setZero();
     Two::mean_backward(logits.map(), w.dm.map(), w.dlogits.map());
-    Critic::backward(p, cache, w.head_w, w.feat.map(), logits.map(), w.dlogits.map(), w.dfeat.map(), nn::skip);
+    if constexpr (std::is_same_v<L, Critic>) {
+      Critic::backward(p, cache, w.head_w, w.feat.map(), logits.map(), w.dlogits.map(), w.dfeat.map(), nn::skip);
+    } else {
+      auto& ws = [&w]() -> auto& {
+        if constexpr (kHeadsShareShape)
+          return w.head_w;
+        else
+          return w.rhead_w;
+      }();
+      L::backward(p, cache, ws, WM::heads_in(w.feat.map()), logits.map(), w.dlogits.map(),
+                  WM::heads_in(w.dfeat.map()), nn::skip);
+    }
   }
 
   template <class C, class G>
@@ -492,6 +535,10 @@ struct ActorCritic {
   }
 
   double dpsi_dg_ = 0;
+  struct RetnormState {
+    S lo = 0, hi = 0;
+  };
+  RetnormState retnorm_state_;
 };
 
 }  // namespace pig::agent

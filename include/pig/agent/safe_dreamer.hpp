@@ -35,6 +35,7 @@ struct SafeDreamerConfig {
 struct TrainMetrics {
   model::WorldModelMetrics wm;
   ActorCriticMetrics ac;
+  ActorCriticMetrics explore;  ///< Scaffolder's exploration actor-critic (zeros for the other methods)
   double wm_grad_norm = 0;
 };
 
@@ -85,28 +86,26 @@ class Dreamer {
   /// bit-for-bit.
   void add_to(Checkpoint& ck) {
     ck.add("wm", wm_).add("wm_opt", wm_opt_);
-    ck.add("actor", ac_->actor).add("actor_opt", ac_->actor_opt);
-    ck.add("critic", ac_->critic).add("critic_opt", ac_->critic_opt).add("critic_slow", ac_->critic_slow);
-    ck.add("cost_critic", ac_->cost_critic)
-        .add("cost_critic_opt", ac_->cost_critic_opt)
-        .add("cost_critic_slow", ac_->cost_critic_slow);
-    ck.add_value("retnorm", retnorm_state_);
-    ck.add_value("lagrangian.lambda", ac_->lagrangian.lambda).add_value("lagrangian.mu", ac_->lagrangian.mu);
+    ac_->add_to(ck, "");
     ck.add("rng", rng_);
   }
   /// Call before saving / after loading: the normaliser's state is not a plain field.
-  void sync_to_checkpoint() { retnorm_state_ = {ac_->retnorm.lo(), ac_->retnorm.hi()}; }
-  void sync_from_checkpoint() { ac_->retnorm.set_state(retnorm_state_.lo, retnorm_state_.hi); }
+  void sync_to_checkpoint() { ac_->sync_to_checkpoint(); }
+  void sync_from_checkpoint() { ac_->sync_from_checkpoint(); }
 
   Bound<typename WM::Params>& world_model() { return wm_; }
+  /// The activations of the last world-model forward (its posteriors start imagination).
+  const typename WM::Work& world_model_work() const { return work_->set; }
   AC& actor_critic() { return *ac_; }
+  /// What runs at deployment beside the naive encoder and RSSM (export, evaluation).
+  using Actor = typename AC::Actor;
+  Bound<typename Actor::Params>& deployed_actor() { return ac_->actor; }
+  /// The constraint multiplier of the deployed actor (progress displays).
+  double lambda() const { return ac_->lagrangian.lambda; }
   Rng& rng() { return rng_; }
   const SafeDreamerConfig& config() const { return cfg_; }
 
  private:
-  struct RetnormState {
-    S lo = 0, hi = 0;
-  };
   SafeDreamerConfig cfg_;
   LossConfig loss_;
   Rng rng_;
@@ -116,7 +115,6 @@ class Dreamer {
   std::unique_ptr<Bound<typename WM::Work>> work_;
   std::unique_ptr<AC> ac_;
   Pol policy_;
-  RetnormState retnorm_state_;
 };
 
 template <class Cfg, template <class, int> class CodecT>

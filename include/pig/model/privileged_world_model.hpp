@@ -15,6 +15,11 @@
 ///                L_align = 0.5·max(1, KL[sg oracle‖post^-]) + 0.1·max(1, KL[oracle‖sg post^-])
 ///                (algo.md §7 A2/A3) pulls the naive posterior toward it.
 ///   decode_priv  the naive side also reconstructs i (Dec^-_vec on f* or f^-).
+///   full_obs     Scaffolder's "full" model: e^+ = [Enc^+_img(o); Enc^+(i)] with a
+///                second image encoder, and a second image decoder on f^+ that
+///                reconstructs o beside Dec^+(f^+) → i (algo.md §6).
+///   heads_priv   the reward, cost and continue heads read f^+ alone (Scaffolder's
+///                full heads); the critics still read f^±.
 ///
 /// Per (b, t), with the naive RSSM on e^- = Enc^-(o) exactly as SafeDreamer's:
 ///
@@ -54,6 +59,7 @@ namespace pig::model {
 /// PIGDreamer (algo.md §7): privileged model, oracle alignment, heads on f^±, Twisted Imagination.
 struct PigDreamerVariant {
   static constexpr bool privileged = true, oracle = true, decode_priv = true, nli = false;
+  static constexpr bool full_obs = false, heads_priv = false;
 };
 /// PIG with Nested Latent Imagination instead of Twisted (algo.md §6-7, the
 /// paper's "Comparison with NLI"): an embed head ê = MLP(sg f^+) learns
@@ -64,16 +70,39 @@ struct PigDreamerVariant {
 /// Heads and critics stay on f^± (as PIGDreamer); one actor (no exploration actor).
 struct PigNliVariant {
   static constexpr bool privileged = true, oracle = true, decode_priv = true, nli = true;
+  static constexpr bool full_obs = false, heads_priv = false;
 };
 /// PIG −No Rep (algo.md §7 ablations): no oracle and no align loss; the naive
 /// decoders read f^- and reconstruct o and i (proposal where the paper is silent).
 struct PigNoRepVariant {
   static constexpr bool privileged = true, oracle = false, decode_priv = true, nli = false;
+  static constexpr bool full_obs = false, heads_priv = false;
 };
 /// Informed-Dreamer (algo.md §6): SafeDreamer whose decoder on f^- also
 /// reconstructs i; no privileged model; heads, critics and actor on f^-.
 struct InformedDreamerVariant {
   static constexpr bool privileged = false, oracle = false, decode_priv = true, nli = false;
+  static constexpr bool full_obs = false, heads_priv = false;
+};
+/// Scaffolder (algo.md §6, §9): a "full" RSSM^+ on e^+ = [Enc^+_img(o); Enc^+(i)]
+/// with its own decoders (o and i from f^+) and the reward, cost and continue
+/// heads on f^+; the target model's decoders on f^- reconstruct o and i
+/// (Informed-Dreamer's component); the embed head ê^- = MLP(sg f^+) learns
+/// sg(e^-) and drives Nested Latent Imagination for the target actor, whose
+/// critics read f^±. The exploration actor that imagines in RSSM^+ alone is
+/// agent::Scaffolder's (agent/scaffolder.hpp).
+struct ScaffolderVariant {
+  static constexpr bool privileged = true, oracle = false, decode_priv = true, nli = true;
+  static constexpr bool full_obs = true, heads_priv = true;
+};
+/// Distill (algo.md §6 leaves the scheme open; agent/distill.hpp documents the
+/// one chosen): the teacher's model is PIGDreamer's privileged RSSM^+ on
+/// e^+ = Enc^+(i) with Dec^+(f^+) → i and the reward, cost and continue heads
+/// on f^+; the student's model is SafeDreamer's naive RSSM^- with Dec^-(f^-) → o
+/// and no heads (its actor is distilled, not trained on returns).
+struct DistillVariant {
+  static constexpr bool privileged = true, oracle = false, decode_priv = false, nli = false;
+  static constexpr bool full_obs = false, heads_priv = true;
 };
 
 /// Runtime knobs beyond WorldModelLossConfig (algo.md §7 A3, A5).
@@ -97,6 +126,8 @@ template <class Cfg, template <class, int> class CodecT, int PrivN, class Varian
 struct PrivilegedWorldModel {
   static_assert(!Variant::oracle || Variant::privileged, "the oracle posterior reads e^+: it needs the privileged model");
   static_assert(!Variant::nli || Variant::privileged, "nested imagination predicts e^- from f^+");
+  static_assert(!(Variant::full_obs || Variant::heads_priv) || Variant::privileged,
+                "the full model and heads on f^+ need the privileged model");
   using V = Variant;
   using S = typename Cfg::Scalar;
   using Scalar = S;
@@ -117,13 +148,16 @@ struct PrivilegedWorldModel {
   using R = Rssm<Cfg, E>;
   using PCodec = VectorCodec<Cfg, PrivN, F>;  // Enc^+ and Dec^+
   static constexpr int EP = PCodec::embed;
-  using RP = Rssm<Cfg, EP>;
+  static constexpr int EPF = EP + (V::full_obs ? E : 0);  ///< e^+ (with the full model's image embedding)
+  using RP = Rssm<Cfg, EPF>;
   using Dist = typename R::Dist;
-  static constexpr int HF = V::privileged ? 2 * F : F;  ///< the heads' and critics' input
-  using RewardHead = Head<S, HF, Bins, Cfg::units, Cfg::head_layers>;
-  using ContHead = Head<S, HF, 1, Cfg::units, Cfg::head_layers>;
+  static constexpr int HF = V::privileged ? 2 * F : F;  ///< the critics' input (the imagined feature)
+  static constexpr int HR = V::heads_priv ? F : HF;    ///< the reward/cost/continue heads' input rows of it
+  static constexpr int HR0 = V::heads_priv ? F : 0;    ///< ... starting at this row
+  using RewardHead = Head<S, HR, Bins, Cfg::units, Cfg::head_layers>;
+  using ContHead = Head<S, HR, 1, Cfg::units, Cfg::head_layers>;
   using PrivDec = Head<S, F, PrivN, Cfg::vec_units, Cfg::vec_layers>;  // Dec^-_vec
-  static constexpr int OIn = D + E + EP;
+  static constexpr int OIn = D + E + EPF;
   using OracleOut = nn::LinearNormSilu<S, OIn, Hd>;
   using OracleStats = nn::Dense<S, Hd, SK, true>;
   using EmbedHead = Head<S, F, E, Cfg::units, Cfg::head_layers>;  // NLI: ê^- from f^+
@@ -143,6 +177,7 @@ struct PrivilegedWorldModel {
     Of<Codec> codec;  // Enc^- and Dec^- (image or sensor vector)
     Of<R> rssm;       // RSSM^- (naive, deployed)
     If<V::privileged, Of<PCodec>> pcodec;
+    If<V::full_obs, Of<Codec>> fcodec;  // the full model's image encoder and decoder
     If<V::privileged, Of<RP>> prssm;
     If<V::oracle, Of<OracleOut>> oracle_out;
     If<V::oracle, Of<OracleStats>> oracle_stats;
@@ -159,6 +194,7 @@ struct PrivilegedWorldModel {
         f("pcodec", pcodec);
         f("prssm", prssm);
       }
+      if constexpr (V::full_obs) f("fcodec", fcodec);
       if constexpr (V::oracle) {
         f("oracle_out", oracle_out);
         f("oracle_stats", oracle_stats);
@@ -176,10 +212,13 @@ struct PrivilegedWorldModel {
   struct PrivWork {  // the privileged model's activations
     using Scalar = S;
     typename PCodec::template EncWork<BT> enc;
-    Tensor<S, EP, BT> embed, dembed;
+    Tensor<S, EPF, BT> embed, dembed;  // [Enc^+(i); Enc^+_img(o) when full_obs]
     typename PSeq::Work seq;
     typename PCodec::template DecWork<BT> dec;
     Tensor<S, 1, BT> l_dec;
+    If<V::full_obs, typename Codec::template EncWork<BT>> fenc;
+    If<V::full_obs, typename Codec::template DecWork<BT>> fdec;
+    If<V::full_obs, Tensor<S, 1, BT>> l_fdec;
     template <class Fn>
     void each(Fn&& f) {
       f("enc", enc);
@@ -188,6 +227,11 @@ struct PrivilegedWorldModel {
       f("seq", seq);
       f("dec", dec);
       f("l_dec", l_dec);
+      if constexpr (V::full_obs) {
+        f("fenc", fenc);
+        f("fdec", fdec);
+        f("l_fdec", l_fdec);
+      }
     }
   };
   struct OracleWork {  // the oracle posterior and the align loss
@@ -325,6 +369,11 @@ struct PrivilegedWorldModel {
     return std::make_unique<Bound<Work>>();
   }
   static const Tensor<S, HF, BT>& features(const Work& w) { return w.feat; }
+  /// The rows of the feature the reward, cost and continue heads read.
+  template <class FF>
+  static auto heads_in(FF&& feat) {
+    return feat.template middleRows<HR>(HR0);
+  }
 
   /// As WorldModel::init; the privileged parts like their naive counterparts,
   /// the oracle like the posterior layers (algo.md §7 A4), Dec^-_vec like a
@@ -336,6 +385,7 @@ struct PrivilegedWorldModel {
       PCodec::init(p.pcodec, rng);
       RP::init(p.prssm, rng);
     }
+    if constexpr (V::full_obs) Codec::init(p.fcodec, rng);
     if constexpr (V::oracle) {
       OracleOut::init(p.oracle_out, rng);
       OracleStats::init_output(p.oracle_stats, rng, 1.0);
@@ -371,18 +421,22 @@ struct PrivilegedWorldModel {
         Seq::forward(p.rssm, cfg.kl, w.embed.map(), w.act_prev.map(), w.first.map(), rng, w.frozen, w.seq);
     w.feat.map().template topRows<F>() = w.seq.feat.map();
     if constexpr (V::privileged) {
-      PCodec::encode(p.pcodec, w.priv.map(), w.pw.embed.map(), w.pw.enc);
+      PCodec::encode(p.pcodec, w.priv.map(), w.pw.embed.map().template topRows<EP>(), w.pw.enc);
+      if constexpr (V::full_obs)
+        Codec::encode(p.fcodec, w.obs.map(), w.pw.embed.map().template bottomRows<E>(), w.pw.fenc);
       PSeq::forward(p.prssm, cfg.kl, w.pw.embed.map(), w.act_prev.map(), w.first.map(), rng, w.frozen, w.pw.seq);
       w.feat.map().template bottomRows<F>() = w.pw.seq.feat.map();
     }
     if constexpr (V::oracle) oracle_forward(p, cfg, rng, w);
-    Base::template heads_loss<RewardHead, ContHead>(p, cfg, w.feat.map(), w);
+    Base::template heads_loss<RewardHead, ContHead>(p, cfg, heads_in(w.feat.map()), w);
     Codec::decode_loss(p.codec, dec_in(w), w.obs.map(), w.l_dec.map(), w.dec);
     if constexpr (V::decode_priv) {
       PrivDec::forward(p.pdec, dec_in(w), w.pdw.pred.map(), w.pdw.c);
       SymlogMse::loss(w.pdw.pred.map(), w.priv.map(), w.pdw.loss.map());
     }
     if constexpr (V::privileged) PCodec::decode_loss(p.pcodec, w.pw.seq.feat.map(), w.priv.map(), w.pw.l_dec.map(), w.pw.dec);
+    if constexpr (V::full_obs)
+      Codec::decode_loss(p.fcodec, w.pw.seq.feat.map(), w.obs.map(), w.pw.l_fdec.map(), w.pw.fdec);
     if constexpr (V::nli) {
       // Both sides are stop-gradient: the head learns to predict e^- from f^+
       // and trains nothing else (Scaffolder's embed head, algo.md §6).
@@ -407,6 +461,10 @@ struct PrivilegedWorldModel {
       m.priv_decoder = mean(w.pw.l_dec);
       m.loss += m.priv_kl_loss + cfg.priv_decoder_scale * m.priv_decoder;
     }
+    if constexpr (V::full_obs) {
+      m.full_decoder = mean(w.pw.l_fdec);
+      m.loss += cfg.decoder_scale * m.full_decoder;
+    }
     if constexpr (V::nli) {
       m.embed_pred = mean(w.ew.loss);
       m.loss += cfg.embed_scale * m.embed_pred;
@@ -423,7 +481,8 @@ struct PrivilegedWorldModel {
     const S inv = S(1) / S(BT);
     using RowBT = Eigen::Matrix<S, 1, BT>;
     w.dfeat.map().setZero();
-    Base::template heads_backward<RewardHead, ContHead>(p, cfg, w.feat.map(), w, w.dfeat.map(), g);
+    Base::template heads_backward<RewardHead, ContHead>(p, cfg, heads_in(w.feat.map()), w,
+                                                        heads_in(w.dfeat.map()), g);
     w.seq.dfeat.map() = w.dfeat.map().template topRows<F>();
     if constexpr (V::privileged) w.pw.seq.dfeat.map() = w.dfeat.map().template bottomRows<F>();
     // Naive decoders: into f* (then the oracle) or straight into f^-.
@@ -450,6 +509,9 @@ struct PrivilegedWorldModel {
                               RowBT::Constant(inv * cfg.priv_decoder_scale), w.pw.seq.dfeat.map(), g.pcodec);
       w.pw.dembed.map().setZero();
     }
+    if constexpr (V::full_obs)
+      Codec::decode_backward(p.fcodec, w.pw.seq.feat.map(), w.obs.map(), w.pw.fdec,
+                             RowBT::Constant(inv * cfg.decoder_scale), w.pw.seq.dfeat.map(), g.fcodec);
     if constexpr (V::oracle) oracle_backward(p, cfg, w, g);
     if constexpr (V::nli) {
       w.ew.dpred.map().setZero();
@@ -461,8 +523,12 @@ struct PrivilegedWorldModel {
     if constexpr (V::privileged) {
       w.pw.seq.dpost_extra.map().setZero();
       PSeq::backward(p.prssm, cfg.kl, inv, w.first.map(), w.pw.seq, w.pw.dembed.map(), g.prssm);
-      PCodec::encode_backward(p.pcodec, w.priv.map(), w.pw.enc, w.pw.embed.map(), w.pw.dembed.map(), g.pcodec);
+      PCodec::encode_backward(p.pcodec, w.priv.map(), w.pw.enc, w.pw.embed.map().template topRows<EP>(),
+                              w.pw.dembed.map().template topRows<EP>(), g.pcodec);
     }
+    if constexpr (V::full_obs)
+      Codec::encode_backward(p.fcodec, w.obs.map(), w.pw.fenc, w.pw.embed.map().template bottomRows<E>(),
+                             w.pw.dembed.map().template bottomRows<E>(), g.fcodec);
     Codec::encode_backward(p.codec, w.obs.map(), w.enc, w.embed.map(), w.dembed.map(), g.codec);
   }
 
@@ -579,7 +645,7 @@ struct PrivilegedWorldModel {
     // is not part of the recurrence, so it runs over all B·T columns at once.
     o.in.map().template topRows<D>() = w.seq.feat.map().template topRows<D>();
     o.in.map().template middleRows<E>(D) = w.embed.map();
-    o.in.map().template bottomRows<EP>() = w.pw.embed.map();
+    o.in.map().template bottomRows<EPF>() = w.pw.embed.map();
     OracleOut::forward(p.oracle_out, o.in.map(), o.y.map(), o.out_c);
     OracleStats::forward(p.oracle_stats, o.y.map(), o.logits.map());
     o.fstar.map().template topRows<D>() = w.seq.feat.map().template topRows<D>();
@@ -617,7 +683,7 @@ struct PrivilegedWorldModel {
     OracleOut::backward(p.oracle_out, o.out_c, o.out_w, o.in.map(), o.y.map(), o.dy.map(), o.din.map(), g.oracle_out);
     w.seq.dfeat.map().template topRows<D>() += o.din.map().template topRows<D>();
     w.dembed.map() += o.din.map().template middleRows<E>(D);
-    w.pw.dembed.map() += o.din.map().template bottomRows<EP>();
+    w.pw.dembed.map() += o.din.map().template bottomRows<EPF>();
   }
 };
 

@@ -79,6 +79,7 @@ struct WorldModelMetrics {
   double priv_decoder = 0;        ///< Dec^+(f^+) → i, symlog MSE
   double naive_priv_decoder = 0;  ///< Dec^-_vec → i, symlog MSE
   double embed_pred = 0;          ///< NLI's embed head: Σ(ê − sg e^-)²
+  double full_decoder = 0;        ///< Scaffolder's full image decoder on f^+: Σ(ô − o)²
 };
 
 template <class Cfg, template <class, int> class CodecT>
@@ -127,6 +128,7 @@ struct WorldModel {
 
   using Seq = RssmSequence<R, B, T>;
   static constexpr int HF = F;  ///< feature read by heads and critics: f = [h; z]
+  static constexpr int HR = HF, HR0 = 0;  ///< the heads read all of it
 
   /// The training batch in model layout plus every activation of forward.
   struct Work {
@@ -196,6 +198,10 @@ struct WorldModel {
 
   /// The posterior features f_t of the last loss() (imagination starts).
   static const Tensor<S, HF, BT>& features(const Work& w) { return w.seq.feat; }
+  template <class FF>
+  static auto heads_in(FF&& feat) {
+    return feat.template middleRows<HR>(HR0);
+  }
 
   /// algo.md §2: reward head output zero-initialised (outscale 0, predicts 0),
   /// cost and continue heads outscale 1.

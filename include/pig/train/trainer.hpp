@@ -16,7 +16,9 @@
 ///     every eval_every env steps: eval_episodes episodes on a separate env, same sampling policy
 ///
 /// The privileged vector i_t goes only into the replay (for the privileged
-/// world models of PIGDreamer); the actor sees o_t alone. Truncation (the
+/// world models of PIGDreamer) and, for the agents with a second, training-time
+/// actor (Scaffolder's explorer, Distill's teacher; has_explore below), into
+/// that actor's episodes; the deployed actor sees o_t alone. Truncation (the
 /// 1000-step time limit) sets is_last but never is_terminal, so the continue
 /// head learns that navigation episodes do not end.
 ///
@@ -252,7 +254,7 @@ template <class C, int F>
 using Goal1Lidar = model::VectorCodec<C, kGoal1Sensors, F>;
 
 /// What one "train" line reports: the mean over the updates since the last line.
-inline constexpr std::array<const char*, 33> kTrainFields = {
+inline constexpr std::array<const char*, 43> kTrainFields = {
     "wm_loss",       "kl",          "kl_loss",          "decoder",          "reward_loss",
     "cost_loss",     "cont_loss",   "actor_loss",       "critic_loss",
     "cost_critic_loss", "entropy",  "return_mean",      "cost_return_mean", "value_mean",
@@ -261,9 +263,22 @@ inline constexpr std::array<const char*, 33> kTrainFields = {
     "post_entropy",  "cost_critic_grad_norm",
     // The privileged world models' terms (logged only by those methods).
     "align",         "align_kl",    "priv_kl",          "priv_kl_loss",     "priv_decoder",
-    "naive_priv_decoder", "embed_pred"};
-/// How many of kTrainFields a method logs: all for the privileged world models.
+    "naive_priv_decoder", "embed_pred", "full_decoder",
+    // Scaffolder's exploration actor-critic, Distill's teacher (logged only by those).
+    "explore_actor_loss", "explore_critic_loss", "explore_cost_critic_loss", "explore_entropy",
+    "explore_return_mean", "explore_imag_cost", "explore_j_c", "explore_penalty", "explore_lambda"};
+/// How many of kTrainFields a method logs: the base terms for SafeDreamer, up
+/// to full_decoder for the privileged world models, all for Scaffolder and
+/// Distill (whose actor_loss is the student's distillation loss).
 inline constexpr std::size_t kBaseTrainFields = 26;
+inline constexpr std::size_t kPrivilegedTrainFields = 34;
+
+/// Agents with a second actor collecting some episodes from the privileged
+/// state (agent::Scaffolder, agent::Distill): act_collect() also takes i_t.
+template <class Agent, class = void>
+struct has_explore : std::false_type {};
+template <class Agent>
+struct has_explore<Agent, std::void_t<decltype(&Agent::explore_actor_critic)>> : std::true_type {};
 
 template <class WM, class = void>
 struct has_privileged_terms : std::false_type {};
@@ -278,7 +293,9 @@ inline std::array<double, kTrainFields.size()> train_values(const agent::TrainMe
           m.ac.lambda,        m.ac.mu,           m.wm_grad_norm,     m.ac.actor_grad_norm,  m.ac.critic_grad_norm,
           m.wm.post_entropy,  m.ac.cost_critic_grad_norm,
           m.wm.align,         m.wm.align_kl,     m.wm.priv_kl,       m.wm.priv_kl_loss,     m.wm.priv_decoder,
-          m.wm.naive_priv_decoder, m.wm.embed_pred};
+          m.wm.naive_priv_decoder, m.wm.embed_pred,  m.wm.full_decoder,
+          m.explore.actor_loss, m.explore.critic_loss, m.explore.cost_critic_loss, m.explore.entropy,
+          m.explore.return_mean, m.explore.imag_cost, m.explore.j_c, m.explore.penalty, m.explore.lambda};
 }
 
 /// A live view for progress displays (called after every policy step).
@@ -452,7 +469,7 @@ class Trainer {
         ObsKind::to_agent(image.data(), vec.data(), obs.data());
         for (int i = 0; i < Obs; ++i) eval_policy_->obs()(i, 0) = obs[static_cast<std::size_t>(i)];
         const bool f[1] = {first};
-        eval_policy_->act(agent_->world_model().set, agent_->actor_critic().actor.set, f, eval_rng_, true, act);
+        eval_policy_->act(agent_->world_model().set, agent_->deployed_actor().set, f, eval_rng_, true, act);
         first = false;
         const env::StepResult s = base.step(act);
         ret += s.reward;
@@ -498,7 +515,7 @@ class Trainer {
     p.last_return = c_.last_return;
     p.last_cost = c_.last_cost;
     p.has_episode = c_.episodes > 0;
-    p.lambda = agent_->actor_critic().lagrangian.lambda;
+    p.lambda = agent_->lambda();
     return p;
   }
 
@@ -562,7 +579,11 @@ class Trainer {
       c_.policy_first = 1;  // the policy starts from the initial state when it takes over
     } else {
       ObsKind::to_agent(image_.data(), vec_.data(), agent_obs_.data());
-      agent_->act(agent_obs_.data(), c_.first != 0 || c_.policy_first != 0, true, action_.data());
+      const bool first = c_.first != 0 || c_.policy_first != 0;
+      if constexpr (has_explore<Agent>::value)
+        agent_->act_collect(agent_obs_.data(), priv_.data(), first, true, action_.data());
+      else
+        agent_->act(agent_obs_.data(), first, true, action_.data());
       c_.policy_first = 0;
     }
     typename Replay<Spec>::Step s;
@@ -639,7 +660,9 @@ class Trainer {
       log_.begin(c_.env_steps, "train");
       log_.add("updates", double(c_.updates)).add("replay_size", double(replay_->size()));
       if (c_.sum_count > 0) {
-        constexpr std::size_t n = has_privileged_terms<WM>::value ? kTrainFields.size() : kBaseTrainFields;
+        constexpr std::size_t n = has_explore<Agent>::value          ? kTrainFields.size()
+                                  : has_privileged_terms<WM>::value ? kPrivilegedTrainFields
+                                                                    : kBaseTrainFields;
         for (std::size_t i = 0; i < n; ++i) log_.add(kTrainFields[i], c_.sums[i] / double(c_.sum_count));
       }
       if (dt > 0)
