@@ -3,24 +3,10 @@
 
 #include "methods.hpp"
 #include "pig/agent/pig_dreamer.hpp"
-#include "pig/model/image_codec.hpp"
 #include "run_job.hpp"
 
 namespace pig::tools {
 
-int run_informed_dreamer(const Job& job) {
-  const std::string& preset = job.train.cfg.preset;
-  const std::string& obs = job.train.cfg.obs;
-#if !PIG_CLI_TINY_ONLY
-  using model::ImageCodec;
-  using model::Small;
-  constexpr int P = train::kGoal1Privileged;
-  if (preset == "small" && obs == "pixels")
-    return run_job<agent::InformedDreamer<Small, ImageCodec, P>, train::PixelObs<Small::image>, Small, ImageCodec>(job);
-#endif
-  throw NotCompiled("method 'informed_dreamer' with preset '" + preset + "' and obs '" + obs +
-                    "' is not compiled into this binary (compiled: " +
-                    std::string(PIG_CLI_TINY_ONLY ? "nothing" : "small pixels") + ")");
-}
+int run_informed_dreamer(const Job& job) { return run_privileged_pixels<agent::InformedDreamer, false>(job, "informed_dreamer"); }
 
 }  // namespace pig::tools

@@ -3,27 +3,10 @@
 
 #include "methods.hpp"
 #include "pig/agent/scaffolder.hpp"
-#include "pig/model/image_codec.hpp"
 #include "run_job.hpp"
 
 namespace pig::tools {
 
-int run_scaffolder(const Job& job) {
-  using model::ImageCodec;
-  using model::Small;
-  using model::Tiny;
-  constexpr int P = train::kGoal1Privileged;
-  const std::string& preset = job.train.cfg.preset;
-  const std::string& obs = job.train.cfg.obs;
-#if !PIG_CLI_TINY_ONLY
-  if (preset == "small" && obs == "pixels")
-    return run_job<agent::Scaffolder<Small, ImageCodec, P>, train::PixelObs<Small::image>, Small, ImageCodec>(job);
-#endif
-  if (preset == "tiny" && obs == "pixels")
-    return run_job<agent::Scaffolder<Tiny, ImageCodec, P>, train::PixelObs<Tiny::image>, Tiny, ImageCodec>(job);
-  throw NotCompiled("method 'scaffolder' with preset '" + preset + "' and obs '" + obs +
-                    "' is not compiled into this binary (compiled: " +
-                    std::string(PIG_CLI_TINY_ONLY ? "tiny pixels" : "small and tiny pixels") + ")");
-}
+int run_scaffolder(const Job& job) { return run_privileged_pixels<agent::Scaffolder, true>(job, "scaffolder"); }
 
 }  // namespace pig::tools

@@ -18,7 +18,9 @@
 #include <utility>
 
 #include "commands.hpp"
+#include "methods.hpp"
 #include "pig/deploy/controller.hpp"
+#include "pig/model/image_codec.hpp"
 #include "pig/model/config.hpp"
 #include "pig/train/trainer.hpp"
 
@@ -182,6 +184,31 @@ int run_job(const Job& job) {
       return export_with<Agent, ObsKind, Cfg, CodecT>(job.train.cfg, job.export_path);
   }
   return kExitFailure;
+}
+
+/// The runner of a privileged method on pixels: its agent template takes
+/// (Cfg, CodecT, PrivN) (PigDreamer, Scaffolder, ...); the Small preset is
+/// compiled unless PIG_CLI_TINY_ONLY, the Tiny one when `WithTiny`.
+template <template <class, template <class, int> class, int> class AgentT, bool WithTiny>
+int run_privileged_pixels(const Job& job, const char* method) {
+  [[maybe_unused]] constexpr int P = train::kGoal1Privileged;
+  using model::ImageCodec;
+  const std::string& preset = job.train.cfg.preset;
+  const std::string& obs = job.train.cfg.obs;
+#if !PIG_CLI_TINY_ONLY
+  if (preset == "small" && obs == "pixels")
+    return run_job<AgentT<model::Small, ImageCodec, P>, train::PixelObs<model::Small::image>, model::Small,
+                   ImageCodec>(job);
+#endif
+  if constexpr (WithTiny) {
+    if (preset == "tiny" && obs == "pixels")
+      return run_job<AgentT<model::Tiny, ImageCodec, P>, train::PixelObs<model::Tiny::image>, model::Tiny,
+                     ImageCodec>(job);
+  }
+  const char* compiled = PIG_CLI_TINY_ONLY ? (WithTiny ? "tiny pixels" : "nothing")
+                                           : (WithTiny ? "small and tiny pixels" : "small pixels");
+  throw NotCompiled(std::string("method '") + method + "' with preset '" + preset + "' and obs '" + obs +
+                    "' is not compiled into this binary (compiled: " + compiled + ")");
 }
 
 }  // namespace pig::tools

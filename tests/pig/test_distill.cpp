@@ -12,71 +12,29 @@
 #include <string>
 #include <vector>
 
-#include "gradcheck.hpp"
 #include "pig/agent/distill.hpp"
-#include "pig/model/vector_codec.hpp"
-#include "pig/train/replay.hpp"
+#include "pig_fixture.hpp"
 
 namespace {
 
-template <class Cfg, int F>
-using Vec5 = pig::model::VectorCodec<Cfg, 5, F>;
-constexpr int kPriv = 4;
-using CfgD = pig::model::WithScalar<pig::model::Tiny, double>;
+using pig::test::abs_sum;
+using pig::test::as_vector;
+using pig::test::CfgD;
+using pig::test::check_tensors;
+using pig::test::fill_batch;
+using pig::test::kPriv;
+using pig::test::Vec5;
 using WM = pig::model::PrivilegedWorldModel<CfgD, Vec5, kPriv, pig::model::DistillVariant>;
 using Student = pig::agent::StudentDistill<CfgD, WM>;
-using Spec = pig::train::ReplaySpec<0, 5, kPriv, 2>;
 
-template <class Batch>
-void fill(Batch& b, pig::Rng& rng) {
-  for (auto& v : b.vec) v = float(rng.normal());
-  for (auto& v : b.priv) v = float(rng.normal() * 2.0);
-  for (auto& a : b.action) a = float(rng.uniform(-1, 1));
-  for (std::size_t j = 0; j < b.reward.size(); ++j) {
-    b.reward[j] = float(rng.normal());
-    b.cost[j] = float(rng.below(2));
-    b.is_first[j] = j < std::size_t(pig::model::Tiny::batch);
-    b.is_terminal[j] = 0;
-  }
-}
-
-struct Setup {
-  pig::Bound<WM::Params> wp;
-  pig::Bound<WM::Grads> wg;
-  std::unique_ptr<pig::Bound<WM::Work>> ww = WM::make_work();
-  pig::train::ReplayBatch<Spec, WM::B, WM::T> batch;
-  WM::LossConfig wcfg;
-  pig::Rng rng{51};
-  Setup() {
-    WM::init(wp.set, rng);
-    for (std::size_t i = 0; i < wp.buffer.size(); ++i) wp.buffer.data()[i] += 0.1 * rng.normal();
-    fill(batch, rng);
-    WM::load(batch, ww->set);
-    WM::loss(wp.set, wcfg, rng, ww->set);
-  }
+struct Setup : pig::test::WorldModelSetup<WM> {
+  Setup() : WorldModelSetup(51) {}
 };
-
-std::vector<double> copy(const pig::TensorBuffer<double>& b) { return {b.data(), b.data() + b.size()}; }
 
 template <class Buf, class LossFn>
 void check_all(Buf& params, const std::vector<double>& grads, LossFn&& loss, const char* what, double eps,
                double floor) {
-  std::size_t i = 0;
-  for (const auto& t : params.tensors()) {
-    const std::size_t n = static_cast<std::size_t>(t.rows * t.cols);
-    auto r = pig::test::check_gradient(params.data() + t.offset, grads.data() + t.offset, n, loss, eps, 6, 7 + i++,
-                                       floor);
-    INFO(what, " ", t.name, " analytic ", r.worst_analytic, " numeric ", r.worst_numeric);
-    CHECK(r.max_rel_error < 1e-4);
-  }
-}
-
-double abs_sum(const pig::TensorBuffer<double>& b, const std::string& prefix) {
-  double s = 0;
-  for (const auto& t : b.tensors())
-    if (t.name.rfind(prefix, 0) == 0)
-      for (int i = 0; i < t.rows * t.cols; ++i) s += std::abs(b.data()[t.offset + i]);
-  return s;
+  check_tensors(params, grads, loss, what, eps, floor, 7);
 }
 
 }  // namespace
@@ -88,7 +46,7 @@ TEST_CASE("distill world model: loss gradient matches central differences; the h
   s.wg.buffer.set_zero();
   WM::loss(s.wp.set, s.wcfg, s.rng, w);
   WM::backward(s.wp.set, s.wcfg, w, s.wg.set);
-  check_all(s.wp.buffer, copy(s.wg.buffer), [&] { return WM::loss(s.wp.set, s.wcfg, s.rng, w).loss; }, "wm", 1e-5,
+  check_all(s.wp.buffer, as_vector(s.wg.buffer), [&] { return WM::loss(s.wp.set, s.wcfg, s.rng, w).loss; }, "wm", 1e-5,
             1e-5);
   // Heads alone: the privileged side learns, the naive side does not.
   s.wcfg.kl = {0, 0, 0};
@@ -118,7 +76,7 @@ TEST_CASE("distill student: loss gradient matches central differences and the st
   const double l0 = Student::loss(student.set, sw->set);
   g.buffer.set_zero();
   Student::backward(student.set, sw->set, g.set);
-  check_all(student.buffer, copy(g.buffer), [&] { return Student::loss(student.set, sw->set); }, "student", 1e-6,
+  check_all(student.buffer, as_vector(g.buffer), [&] { return Student::loss(student.set, sw->set); }, "student", 1e-6,
             1e-7);
   // Adam on the fixed batch: the loss falls and the means approach the labels.
   pig::AdamGroup<Student::Actor::Params> opt("student", pig::AdamConfig{1e-3, 0.9, 0.999, 1e-8, 100.0});
@@ -141,7 +99,7 @@ TEST_CASE("distill student: loss gradient matches central differences and the st
 
 namespace {
 using Agent = pig::agent::Distill<pig::model::Tiny, Vec5, kPriv>;
-using Batch = pig::train::ReplayBatch<Spec, pig::model::Tiny::batch, pig::model::Tiny::seq>;
+using Batch = pig::train::ReplayBatch<pig::test::PrivSpec, pig::model::Tiny::batch, pig::model::Tiny::seq>;
 }  // namespace
 
 TEST_CASE("distill agent: a few updates, every loss term finite; the student ignores i, the teacher reads it") {
@@ -150,7 +108,7 @@ TEST_CASE("distill agent: a few updates, every loss term finite; the student ign
     Batch b;
     pig::Rng rng(3);
     for (int i = 0; i < 4; ++i) {
-      fill(b, rng);
+      fill_batch(b, rng);
       const auto m = a->train(b);
       for (double v : {m.wm.loss, m.wm.kl, m.wm.decoder, m.wm.reward, m.wm.cost, m.wm.priv_kl, m.wm.priv_decoder,
                        m.ac.actor_loss, m.ac.entropy, m.explore.actor_loss, m.explore.critic_loss,

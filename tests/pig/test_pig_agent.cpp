@@ -17,83 +17,37 @@
 #include <vector>
 
 #include "alloc_counter.hpp"
-#include "gradcheck.hpp"
 #include "pig/agent/actor_critic.hpp"
 #include "pig/agent/pig_dreamer.hpp"
 #include "pig/deploy/controller.hpp"
 #include "pig/model/privileged_world_model.hpp"
-#include "pig/model/vector_codec.hpp"
-#include "pig/train/replay.hpp"
+#include "pig_fixture.hpp"
 
 namespace {
 
-template <class Cfg, int F>
-using Vec5 = pig::model::VectorCodec<Cfg, 5, F>;
-constexpr int kPriv = 4;
-using Spec = pig::train::ReplaySpec<0, 5, kPriv, 2>;
-
-template <class Batch>
-void fill(Batch& b, pig::Rng& rng) {
-  for (auto& v : b.vec) v = float(rng.normal());
-  for (auto& v : b.priv) v = float(rng.normal() * 2.0);
-  for (auto& a : b.action) a = float(rng.uniform(-1, 1));
-  for (std::size_t j = 0; j < b.reward.size(); ++j) {
-    b.reward[j] = float(rng.normal());
-    b.cost[j] = float(rng.below(2));
-    b.is_first[j] = j < std::size_t(pig::model::Tiny::batch);
-    b.is_terminal[j] = 0;
-  }
-}
+using pig::test::as_vector;
+using pig::test::kPriv;
+using pig::test::Vec5;
+using Spec = pig::test::PrivSpec;
 
 // --- Twisted Imagination: gradient checks in double ---------------------------------
 
-using CfgD = pig::model::WithScalar<pig::model::Tiny, double>;
+using pig::test::CfgD;
 using PWM = pig::model::PrivilegedWorldModel<CfgD, Vec5, kPriv, pig::model::PigDreamerVariant>;
 using AC = pig::agent::ActorCritic<CfgD, PWM>;
 
-struct TiSetup {
-  pig::Bound<PWM::Params> wp;
-  std::unique_ptr<pig::Bound<PWM::Work>> ww = PWM::make_work();
-  pig::train::ReplayBatch<Spec, PWM::B, PWM::T> batch;
-  PWM::LossConfig wcfg;
-  pig::agent::ActorCriticConfig cfg;
+struct TiSetup : pig::test::WorldModelSetup<PWM> {
   std::unique_ptr<AC> ac;
-  pig::Rng rng{21};
-  TiSetup() {
-    PWM::init(wp.set, rng);
-    for (std::size_t i = 0; i < wp.buffer.size(); ++i) wp.buffer.data()[i] += 0.1 * rng.normal();
-    fill(batch, rng);
-    PWM::load(batch, ww->set);
-    PWM::loss(wp.set, wcfg, rng, ww->set);
-    cfg.lagrangian.cost_limit = 0.0;
-    cfg.lagrangian.lambda0 = 0.5;
-    cfg.lagrangian.mu0 = 0.2;
-    cfg.lagrangian.estimator = pig::agent::CostEstimator::Mean;
-    cfg.actent = 0.05;
-    cfg.gamma = 0.9;
-    ac = std::make_unique<AC>(cfg, rng);
-    for (auto* b : {&ac->actor.buffer, &ac->critic.buffer, &ac->cost_critic.buffer})
-      for (std::size_t i = 0; i < b->size(); ++i) b->data()[i] += 0.1 * rng.normal();
-    ac->critic_slow.update(ac->critic.buffer);
-    ac->cost_critic_slow.update(ac->cost_critic.buffer);
+  TiSetup() : WorldModelSetup(21) {
+    ac = pig::test::perturbed_actor_critic<AC>(rng);
     ac->select_starts(ww->set, rng);
   }
 };
 
 template <class Buf, class LossFn>
 void check_all(Buf& params, const std::vector<double>& grads, LossFn&& loss, const char* what) {
-  std::size_t i = 0;
-  for (const auto& t : params.tensors()) {
-    const std::size_t n = static_cast<std::size_t>(t.rows * t.cols);
-    auto r = pig::test::check_gradient(params.data() + t.offset, grads.data() + t.offset, n, loss, 1e-6, 8, 7 + i++,
-                                       1e-7);
-    INFO(what, " ", t.name, " analytic ", r.worst_analytic, " numeric ", r.worst_numeric);
-    CHECK(r.max_rel_error < 1e-4);
-    CHECK(r.nonzero > 0);
-  }
+  pig::test::check_tensors(params, grads, loss, what, 1e-6, 1e-7, 7, 8, true);
 }
-
-std::vector<double> copy(const pig::TensorBuffer<double>& b) { return {b.data(), b.data() + b.size()}; }
 
 }  // namespace
 
@@ -103,8 +57,8 @@ TEST_CASE("twisted imagination: actor and critic gradients match central differe
   s.ac->loss_and_grads(s.wp.set, s.rng);
   s.ac->work->set.frozen = true;
   s.ac->loss_and_grads(s.wp.set, s.rng);
-  const auto ga = copy(s.ac->actor_g.buffer), gc = copy(s.ac->critic_g.buffer),
-             gcc = copy(s.ac->cost_critic_g.buffer);
+  const auto ga = as_vector(s.ac->actor_g.buffer), gc = as_vector(s.ac->critic_g.buffer),
+             gcc = as_vector(s.ac->cost_critic_g.buffer);
   check_all(s.ac->actor.buffer, ga, [&] { return s.ac->evaluate(s.wp.set, s.rng).actor_loss; }, "actor");
   check_all(s.ac->critic.buffer, gc, [&] { return s.ac->evaluate(s.wp.set, s.rng).critic_loss; }, "critic");
   check_all(s.ac->cost_critic.buffer, gcc, [&] { return s.ac->evaluate(s.wp.set, s.rng).cost_critic_loss; },
@@ -117,7 +71,7 @@ TEST_CASE("twisted imagination: both RSSMs roll with the shared action and carry
   auto& w = s.ac->work->set;
   w.frozen = true;
   s.ac->loss_and_grads(s.wp.set, s.rng);
-  const auto g0 = copy(s.ac->actor_g.buffer);
+  const auto g0 = as_vector(s.ac->actor_g.buffer);
   const double l0 = s.ac->evaluate(s.wp.set, s.rng).actor_loss;
   // The privileged half of every imagined state moves with the privileged
   // RSSM's weights: changing them changes the actor loss and its gradient.
@@ -150,7 +104,7 @@ void train_finite() {
   Batch b;
   pig::Rng rng(1);
   for (int i = 0; i < 8; ++i) {
-    fill(b, rng);
+    pig::test::fill_batch(b, rng);
     const auto m = agent.train(b);
     for (double v : {m.wm.loss, m.wm.kl, m.wm.decoder, m.wm.reward, m.wm.cost, m.wm.cont, m.wm.align,
                      m.wm.align_kl, m.wm.priv_kl, m.wm.priv_decoder, m.wm.naive_priv_decoder, m.ac.actor_loss,
@@ -171,7 +125,7 @@ TEST_CASE("pigdreamer agent: the acting policy ignores every privileged part") {
   Batch b;
   pig::Rng rng(2);
   for (int i = 0; i < 3; ++i) {
-    fill(b, rng);
+    pig::test::fill_batch(b, rng);
     agent.train(b);
   }
   const float obs[3][5] = {{0.1f, -0.4f, 0.2f, 1.0f, 0.0f}, {0.3f, 0.3f, -0.2f, 0.5f, -1.0f}, {1.2f, 0.0f, 0, 0, 2}};
@@ -216,7 +170,7 @@ TEST_CASE("controller: export and reload give the training-time policy's actions
   Batch b;
   pig::Rng rng(4);
   for (int i = 0; i < 2; ++i) {
-    fill(b, rng);
+    pig::test::fill_batch(b, rng);
     agent.train(b);
   }
   using Ctl = pig::deploy::Controller<pig::model::Tiny, Vec5>;

@@ -12,55 +12,24 @@
 #include <string>
 #include <vector>
 
-#include "gradcheck.hpp"
 #include "pig/agent/actor_critic.hpp"
 #include "pig/model/privileged_world_model.hpp"
-#include "pig/model/vector_codec.hpp"
-#include "pig/train/replay.hpp"
+#include "pig_fixture.hpp"
 
 namespace {
 
-template <class Cfg, int F>
-using Vec5 = pig::model::VectorCodec<Cfg, 5, F>;
-constexpr int kPriv = 4;
-using Cfg = pig::model::WithScalar<pig::model::Tiny, double>;
+using pig::test::as_vector;
+using pig::test::CfgD;
+using pig::test::kPriv;
+using pig::test::Vec5;
+using Cfg = CfgD;
 using WM = pig::model::PrivilegedWorldModel<Cfg, Vec5, kPriv, pig::model::PigNliVariant>;
 using AC = pig::agent::ActorCritic<Cfg, WM>;
-using Spec = pig::train::ReplaySpec<0, 5, kPriv, 2>;
 
-struct Setup {
-  pig::Bound<WM::Params> wp;
-  pig::Bound<WM::Grads> wg;
-  std::unique_ptr<pig::Bound<WM::Work>> ww = WM::make_work();
-  pig::train::ReplayBatch<Spec, WM::B, WM::T> batch;
-  WM::LossConfig wcfg;
-  pig::agent::ActorCriticConfig cfg;
+struct Setup : pig::test::WorldModelSetup<WM> {
   std::unique_ptr<AC> ac;
-  pig::Rng rng{31};
-  Setup() {
-    WM::init(wp.set, rng);
-    for (std::size_t i = 0; i < wp.buffer.size(); ++i) wp.buffer.data()[i] += 0.1 * rng.normal();
-    for (auto& v : batch.vec) v = float(rng.normal());
-    for (auto& v : batch.priv) v = float(rng.normal() * 2.0);
-    for (auto& a : batch.action) a = float(rng.uniform(-1, 1));
-    for (std::size_t j = 0; j < batch.reward.size(); ++j) {
-      batch.reward[j] = float(rng.normal());
-      batch.cost[j] = float(rng.below(2));
-      batch.is_first[j] = j < std::size_t(WM::B);
-    }
-    WM::load(batch, ww->set);
-    WM::loss(wp.set, wcfg, rng, ww->set);
-    cfg.lagrangian.cost_limit = 0.0;
-    cfg.lagrangian.lambda0 = 0.5;
-    cfg.lagrangian.mu0 = 0.2;
-    cfg.lagrangian.estimator = pig::agent::CostEstimator::Mean;
-    cfg.actent = 0.05;
-    cfg.gamma = 0.9;
-    ac = std::make_unique<AC>(cfg, rng);
-    for (auto* b : {&ac->actor.buffer, &ac->critic.buffer, &ac->cost_critic.buffer})
-      for (std::size_t i = 0; i < b->size(); ++i) b->data()[i] += 0.1 * rng.normal();
-    ac->critic_slow.update(ac->critic.buffer);
-    ac->cost_critic_slow.update(ac->cost_critic.buffer);
+  Setup() : WorldModelSetup(31) {
+    ac = pig::test::perturbed_actor_critic<AC>(rng);
     ac->select_starts(ww->set, rng);
   }
 };
@@ -68,17 +37,8 @@ struct Setup {
 template <class Buf, class LossFn>
 void check_all(Buf& params, const std::vector<double>& grads, LossFn&& loss, const char* what, double eps,
                double floor) {
-  std::size_t i = 0;
-  for (const auto& t : params.tensors()) {
-    const std::size_t n = static_cast<std::size_t>(t.rows * t.cols);
-    auto r = pig::test::check_gradient(params.data() + t.offset, grads.data() + t.offset, n, loss, eps, 6, 3 + i++,
-                                       floor);
-    INFO(what, " ", t.name, " analytic ", r.worst_analytic, " numeric ", r.worst_numeric);
-    CHECK(r.max_rel_error < 1e-4);
-  }
+  pig::test::check_tensors(params, grads, loss, what, eps, floor, 3);
 }
-
-std::vector<double> copy(const pig::TensorBuffer<double>& b) { return {b.data(), b.data() + b.size()}; }
 
 }  // namespace
 
@@ -91,11 +51,11 @@ TEST_CASE("pig_nli world model: loss gradient matches central differences, embed
   s.wg.buffer.set_zero();
   WM::loss(s.wp.set, s.wcfg, s.rng, w);
   WM::backward(s.wp.set, s.wcfg, w, s.wg.set);
-  check_all(s.wp.buffer, copy(s.wg.buffer), [&] { return WM::loss(s.wp.set, s.wcfg, s.rng, w).loss; }, "wm", 1e-5,
+  check_all(s.wp.buffer, as_vector(s.wg.buffer), [&] { return WM::loss(s.wp.set, s.wcfg, s.rng, w).loss; }, "wm", 1e-5,
             1e-5);
   // The embed head learns from its own loss only: turning that loss off
   // leaves every other gradient unchanged (both of its inputs are sg).
-  const auto with = copy(s.wg.buffer);
+  const auto with = as_vector(s.wg.buffer);
   s.wcfg.embed_scale = 0;
   s.wg.buffer.set_zero();
   WM::loss(s.wp.set, s.wcfg, s.rng, w);
@@ -120,8 +80,8 @@ TEST_CASE("nested imagination: actor and critic gradients match central differen
   s.ac->loss_and_grads(s.wp.set, s.rng);
   s.ac->work->set.frozen = true;
   s.ac->loss_and_grads(s.wp.set, s.rng);
-  const auto ga = copy(s.ac->actor_g.buffer), gc = copy(s.ac->critic_g.buffer),
-             gcc = copy(s.ac->cost_critic_g.buffer);
+  const auto ga = as_vector(s.ac->actor_g.buffer), gc = as_vector(s.ac->critic_g.buffer),
+             gcc = as_vector(s.ac->cost_critic_g.buffer);
   check_all(s.ac->actor.buffer, ga, [&] { return s.ac->evaluate(s.wp.set, s.rng).actor_loss; }, "actor", 1e-6, 1e-7);
   check_all(s.ac->critic.buffer, gc, [&] { return s.ac->evaluate(s.wp.set, s.rng).critic_loss; }, "critic", 1e-6,
             1e-7);

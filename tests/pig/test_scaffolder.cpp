@@ -13,90 +13,30 @@
 #include <string>
 #include <vector>
 
-#include "gradcheck.hpp"
 #include "pig/agent/scaffolder.hpp"
-#include "pig/model/vector_codec.hpp"
-#include "pig/train/replay.hpp"
+#include "pig_fixture.hpp"
 
 namespace {
 
-template <class Cfg, int F>
-using Vec5 = pig::model::VectorCodec<Cfg, 5, F>;
-constexpr int kPriv = 4;
-using CfgD = pig::model::WithScalar<pig::model::Tiny, double>;
+using pig::test::abs_sum;
+using pig::test::as_vector;
+using pig::test::CfgD;
+using pig::test::check_tensors;
+using pig::test::fill_batch;
+using pig::test::kPriv;
+using pig::test::Vec5;
 using WM = pig::model::PrivilegedWorldModel<CfgD, Vec5, kPriv, pig::model::ScaffolderVariant>;
 using AC = pig::agent::ActorCritic<CfgD, WM>;
 using XAC = pig::agent::ActorCritic<CfgD, pig::agent::ExploreView<WM>>;
-using Spec = pig::train::ReplaySpec<0, 5, kPriv, 2>;
 
-template <class Batch>
-void fill(Batch& b, pig::Rng& rng) {
-  for (auto& v : b.vec) v = float(rng.normal());
-  for (auto& v : b.priv) v = float(rng.normal() * 2.0);
-  for (auto& a : b.action) a = float(rng.uniform(-1, 1));
-  for (std::size_t j = 0; j < b.reward.size(); ++j) {
-    b.reward[j] = float(rng.normal());
-    b.cost[j] = float(rng.below(2));
-    b.is_first[j] = j < std::size_t(pig::model::Tiny::batch);
-    b.is_terminal[j] = 0;
-  }
-}
-
-template <class ACT>
-std::unique_ptr<ACT> make_ac(pig::Rng& rng) {
-  pig::agent::ActorCriticConfig cfg;
-  cfg.lagrangian.cost_limit = 0.0;
-  cfg.lagrangian.lambda0 = 0.5;
-  cfg.lagrangian.mu0 = 0.2;
-  cfg.lagrangian.estimator = pig::agent::CostEstimator::Mean;
-  cfg.actent = 0.05;
-  cfg.gamma = 0.9;
-  auto ac = std::make_unique<ACT>(cfg, rng);
-  for (auto* b : {&ac->actor.buffer, &ac->critic.buffer, &ac->cost_critic.buffer})
-    for (std::size_t i = 0; i < b->size(); ++i) b->data()[i] += 0.1 * rng.normal();
-  ac->critic_slow.update(ac->critic.buffer);
-  ac->cost_critic_slow.update(ac->cost_critic.buffer);
-  return ac;
-}
-
-struct Setup {
-  pig::Bound<WM::Params> wp;
-  pig::Bound<WM::Grads> wg;
-  std::unique_ptr<pig::Bound<WM::Work>> ww = WM::make_work();
-  pig::train::ReplayBatch<Spec, WM::B, WM::T> batch;
-  WM::LossConfig wcfg;
-  pig::Rng rng{41};
-  Setup() {
-    WM::init(wp.set, rng);
-    // Off the zero-initialised reward head, so that every path carries gradient.
-    for (std::size_t i = 0; i < wp.buffer.size(); ++i) wp.buffer.data()[i] += 0.1 * rng.normal();
-    fill(batch, rng);
-    WM::load(batch, ww->set);
-    WM::loss(wp.set, wcfg, rng, ww->set);
-  }
+struct Setup : pig::test::WorldModelSetup<WM> {
+  Setup() : WorldModelSetup(41) {}
 };
 
 template <class Buf, class LossFn>
 void check_all(Buf& params, const std::vector<double>& grads, LossFn&& loss, const char* what, double eps,
                double floor) {
-  std::size_t i = 0;
-  for (const auto& t : params.tensors()) {
-    const std::size_t n = static_cast<std::size_t>(t.rows * t.cols);
-    auto r = pig::test::check_gradient(params.data() + t.offset, grads.data() + t.offset, n, loss, eps, 6, 5 + i++,
-                                       floor);
-    INFO(what, " ", t.name, " analytic ", r.worst_analytic, " numeric ", r.worst_numeric);
-    CHECK(r.max_rel_error < 1e-4);
-  }
-}
-
-std::vector<double> copy(const pig::TensorBuffer<double>& b) { return {b.data(), b.data() + b.size()}; }
-
-double abs_sum(const pig::TensorBuffer<double>& b, const std::string& prefix) {
-  double s = 0;
-  for (const auto& t : b.tensors())
-    if (t.name.rfind(prefix, 0) == 0)
-      for (int i = 0; i < t.rows * t.cols; ++i) s += std::abs(b.data()[t.offset + i]);
-  return s;
+  check_tensors(params, grads, loss, what, eps, floor, 5);
 }
 
 }  // namespace
@@ -113,7 +53,7 @@ TEST_CASE("scaffolder world model: loss gradient matches central differences, fu
   s.wg.buffer.set_zero();
   WM::loss(s.wp.set, s.wcfg, s.rng, w);
   WM::backward(s.wp.set, s.wcfg, w, s.wg.set);
-  check_all(s.wp.buffer, copy(s.wg.buffer), [&] { return WM::loss(s.wp.set, s.wcfg, s.rng, w).loss; }, "wm", 1e-5,
+  check_all(s.wp.buffer, as_vector(s.wg.buffer), [&] { return WM::loss(s.wp.set, s.wcfg, s.rng, w).loss; }, "wm", 1e-5,
             1e-5);
   // Every group of the full model learns (the second encoder of o included).
   for (const char* g : {"fcodec.enc", "fcodec.dec", "pcodec.enc", "pcodec.dec", "prssm.", "reward.", "embed_head."})
@@ -142,12 +82,12 @@ TEST_CASE("scaffolder world model: the reward, cost and continue heads read the 
 
 TEST_CASE("scaffolder target actor (nested imagination): gradients match central differences (frozen draws)") {
   Setup s;
-  auto ac = make_ac<AC>(s.rng);
+  auto ac = pig::test::perturbed_actor_critic<AC>(s.rng);
   ac->select_starts(s.ww->set, s.rng);
   ac->loss_and_grads(s.wp.set, s.rng);
   ac->work->set.frozen = true;
   ac->loss_and_grads(s.wp.set, s.rng);
-  const auto ga = copy(ac->actor_g.buffer), gc = copy(ac->critic_g.buffer), gcc = copy(ac->cost_critic_g.buffer);
+  const auto ga = as_vector(ac->actor_g.buffer), gc = as_vector(ac->critic_g.buffer), gcc = as_vector(ac->cost_critic_g.buffer);
   check_all(ac->actor.buffer, ga, [&] { return ac->evaluate(s.wp.set, s.rng).actor_loss; }, "actor", 1e-6, 1e-7);
   check_all(ac->critic.buffer, gc, [&] { return ac->evaluate(s.wp.set, s.rng).critic_loss; }, "critic", 1e-6, 1e-7);
   check_all(ac->cost_critic.buffer, gcc, [&] { return ac->evaluate(s.wp.set, s.rng).cost_critic_loss; },
@@ -159,7 +99,7 @@ TEST_CASE("scaffolder target actor (nested imagination): gradients match central
 
 TEST_CASE("scaffolder target actor: imagined rewards come from f^+, critics read both states") {
   Setup s;
-  auto ac = make_ac<AC>(s.rng);
+  auto ac = pig::test::perturbed_actor_critic<AC>(s.rng);
   ac->select_starts(s.ww->set, s.rng);
   ac->loss_and_grads(s.wp.set, s.rng);
   auto& w = ac->work->set;
@@ -177,13 +117,13 @@ TEST_CASE("scaffolder target actor: imagined rewards come from f^+, critics read
 
 TEST_CASE("scaffolder exploration actor (full model): gradients match central differences (frozen draws)") {
   Setup s;
-  auto xac = make_ac<XAC>(s.rng);
+  auto xac = pig::test::perturbed_actor_critic<XAC>(s.rng);
   xac->select_starts(s.ww->set, s.rng);
   xac->loss_and_grads(s.wp.set, s.rng);
   xac->work->set.frozen = true;
   xac->loss_and_grads(s.wp.set, s.rng);
-  const auto ga = copy(xac->actor_g.buffer), gc = copy(xac->critic_g.buffer),
-             gcc = copy(xac->cost_critic_g.buffer);
+  const auto ga = as_vector(xac->actor_g.buffer), gc = as_vector(xac->critic_g.buffer),
+             gcc = as_vector(xac->cost_critic_g.buffer);
   check_all(xac->actor.buffer, ga, [&] { return xac->evaluate(s.wp.set, s.rng).actor_loss; }, "actor", 1e-6, 1e-7);
   check_all(xac->critic.buffer, gc, [&] { return xac->evaluate(s.wp.set, s.rng).critic_loss; }, "critic", 1e-6,
             1e-7);
@@ -203,7 +143,7 @@ TEST_CASE("scaffolder exploration actor (full model): gradients match central di
 
 namespace {
 using Agent = pig::agent::Scaffolder<pig::model::Tiny, Vec5, kPriv>;
-using Batch = pig::train::ReplayBatch<Spec, pig::model::Tiny::batch, pig::model::Tiny::seq>;
+using Batch = pig::train::ReplayBatch<pig::test::PrivSpec, pig::model::Tiny::batch, pig::model::Tiny::seq>;
 }  // namespace
 
 TEST_CASE("scaffolder agent: a few updates, every loss term finite, both actors trained") {
@@ -214,7 +154,7 @@ TEST_CASE("scaffolder agent: a few updates, every loss term finite, both actors 
                               agent.explore_actor_critic().actor.buffer.data() +
                                   agent.explore_actor_critic().actor.buffer.size());
   for (int i = 0; i < 6; ++i) {
-    fill(b, rng);
+    fill_batch(b, rng);
     const auto m = agent.train(b);
     for (double v : {m.wm.loss, m.wm.kl, m.wm.decoder, m.wm.reward, m.wm.cost, m.wm.cont, m.wm.priv_kl,
                      m.wm.priv_decoder, m.wm.naive_priv_decoder, m.wm.embed_pred, m.wm.full_decoder,
@@ -237,7 +177,7 @@ TEST_CASE("scaffolder agent: collection alternates episodes between the actors; 
     auto a = std::make_unique<Agent>(pig::agent::SafeDreamerConfig{}, 4);
     Batch b;
     pig::Rng rng(2);
-    fill(b, rng);
+    fill_batch(b, rng);
     a->train(b);
     return a;
   };
