@@ -12,6 +12,11 @@ option(PIG_BUILD_TOOLS "Build the pig command-line tool" ${PROJECT_IS_TOP_LEVEL}
 option(PIG_BUILD_EXAMPLES "Build the examples" ${PROJECT_IS_TOP_LEVEL})
 option(PIG_NATIVE "Build our own bench/tools/examples with -O3 -march=native" ON)
 option(PIG_SANITIZE "Build tests with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# The pig tool: PIG_CLI_TINY_ONLY leaves out the Small preset; PIG_CLI_TINY_METHODS
+# lists the methods whose Tiny models it carries (the CLI smoke tests run those).
+option(PIG_CLI_TINY_ONLY "compile only the Tiny-preset models into the pig tool" OFF)
+set(PIG_CLI_TINY_METHODS "pigdreamer;safedreamer;scaffolder;distill" CACHE STRING
+    "methods whose Tiny models the pig tool compiles")
 
 # Dependencies come from Debian packages only. Eigen's version file is SameMajorVersion,
 # so ask for no version and check the floor ourselves (style.md §0).
@@ -45,10 +50,14 @@ endif()
 
 # Flags for our own binaries only; the INTERFACE targets impose nothing on users.
 # Never -ffast-math: NaN checks and losses rely on IEEE semantics.
+# Both carry C++17 for the units that do not link pig::pig (test main, alloc counter):
+# clang 14 defaults to C++14.
 add_library(pig_warnings INTERFACE)
 target_compile_options(pig_warnings INTERFACE -Wall -Wextra)
+target_compile_features(pig_warnings INTERFACE cxx_std_17)
 add_library(pig_fast INTERFACE)
 target_compile_options(pig_fast INTERFACE -Wall -Wextra)
+target_compile_features(pig_fast INTERFACE cxx_std_17)
 if(PIG_NATIVE)
   # GCC 12 reports false '(maybe-)uninitialized' ('__Y' in avx512fintrin.h) and
   # 'aggressive-loop-optimizations' warnings from inside its own AVX-512

@@ -12,7 +12,15 @@ if(PIG_SANITIZE)
   target_compile_options(pig_test_main PUBLIC ${PIG_SAN_FLAGS})
 endif()
 
+# Which areas this build compiles. tools/test.sh builds two trees: the layer-level
+# areas under ASan+UBSan, and the compositions, models, agents and CLI plain (see there).
+set(PIG_TEST_AREAS "core;nn;conv;compose;dist;model;agent;train;pig;env;camera" CACHE STRING
+    "test areas (tests/<area>/) to build")
+
 function(pig_test_area area)
+  if(NOT area IN_LIST PIG_TEST_AREAS)
+    return()
+  endif()
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*.cpp)
   if(NOT srcs)
     return()
@@ -35,6 +43,7 @@ endfunction()
 pig_test_area(core pig::pig)
 pig_test_area(nn pig::pig)
 pig_test_area(conv pig::pig)
+pig_test_area(compose pig::pig)
 pig_test_area(dist pig::pig)
 pig_test_area(model pig::pig)
 pig_test_area(agent pig::pig)
@@ -48,7 +57,11 @@ endif()
 # Compile-fail tests: each tests/compile_fail/NAME.cpp starts with "// expect: REGEX".
 # The test passes only when compiling it fails with a diagnostic matching REGEX, so an
 # unrelated error (a typo, a missing header) does not count as a pass.
+# They run in the plain build only (the sanitized one would repeat them).
 file(GLOB cf_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/compile_fail/*.cpp)
+if(PIG_SANITIZE)
+  set(cf_srcs)
+endif()
 foreach(src ${cf_srcs})
   get_filename_component(name ${src} NAME_WE)
   file(STRINGS ${src} expect_line LIMIT_COUNT 1 REGEX "^// expect: ")
@@ -113,6 +126,9 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   # first 1000-step episode (the exploration actor's / teacher's, after the prefill)
   # and the start of the second (the deployed actor's); the extra terms are logged.
   foreach(m scaffolder distill)
+    if(NOT m IN_LIST PIG_CLI_TINY_METHODS)
+      continue()
+    endif()
     add_test(NAME "cli: train ${m} tiny pixels"
              COMMAND ${cli_pig} train --method ${m} --preset tiny --obs pixels --steps 1200 --action-repeat 1
                      --train-ratio 2 --eval-every 1200 --eval-episodes 1 --log-every 400 --seed 1 --quiet

@@ -5,12 +5,23 @@ if(tool_srcs)
   set_target_properties(pig_cli PROPERTIES OUTPUT_NAME pig)
   target_include_directories(pig_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(pig_cli PRIVATE pig::env pig_fast)
-  # The CLI smoke tests run only Tiny models: tools/test.sh turns this on to halve
-  # the tool's compile time; the default build carries every preset.
-  option(PIG_CLI_TINY_ONLY "compile only the Tiny-preset models into the pig tool" OFF)
+  # The CLI smoke tests run only Tiny models of some methods: tools/test.sh sets
+  # PIG_CLI_TINY_ONLY and PIG_CLI_TINY_METHODS to cut the tool's compile time (each
+  # method's models are one translation unit of minutes); the default build
+  # carries every preset of every method.
   if(PIG_CLI_TINY_ONLY)
     target_compile_definitions(pig_cli PRIVATE PIG_CLI_TINY_ONLY=1)
   endif()
+  foreach(src ${tool_srcs})
+    get_filename_component(name ${src} NAME_WE)
+    if(name MATCHES "^method_(.+)$")
+      set(with_tiny 0)
+      if(CMAKE_MATCH_1 IN_LIST PIG_CLI_TINY_METHODS)
+        set(with_tiny 1)
+      endif()
+      set_source_files_properties(${src} PROPERTIES COMPILE_DEFINITIONS PIG_CLI_WITH_TINY=${with_tiny})
+    endif()
+  endforeach()
   install(TARGETS pig_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 # pig plot finds tools/plot.py in the source tree it was built from (or beside the binary).

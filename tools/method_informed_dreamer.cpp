@@ -7,6 +7,8 @@
 
 namespace pig::tools {
 
-int run_informed_dreamer(const Job& job) { return run_privileged_pixels<agent::InformedDreamer, false>(job, "informed_dreamer"); }
+int run_informed_dreamer(const Job& job) {
+  return run_privileged_pixels<agent::InformedDreamer, PIG_CLI_WITH_TINY>(job, "informed_dreamer");
+}
 
 }  // namespace pig::tools

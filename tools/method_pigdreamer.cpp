@@ -7,6 +7,6 @@
 
 namespace pig::tools {
 
-int run_pigdreamer(const Job& job) { return run_privileged_pixels<agent::PigDreamer, true>(job, "pigdreamer"); }
+int run_pigdreamer(const Job& job) { return run_privileged_pixels<agent::PigDreamer, PIG_CLI_WITH_TINY>(job, "pigdreamer"); }
 
 }  // namespace pig::tools

@@ -21,11 +21,16 @@ int run_safedreamer(const Job& job) {
   if (preset == "small" && obs == "lidar")
     return run_job<agent::SafeDreamer<Small, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Small, Goal1Lidar>(job);
 #endif
+#if PIG_CLI_WITH_TINY
   if (preset == "tiny" && obs == "lidar")
     return run_job<agent::SafeDreamer<Tiny, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Tiny, Goal1Lidar>(job);
+#endif
   throw NotCompiled("method 'safedreamer' with preset '" + preset + "' and obs '" + obs +
                     "' is not compiled into this binary (compiled: " +
-                    std::string(PIG_CLI_TINY_ONLY ? "tiny lidar" : "small pixels, small and tiny lidar") + ")");
+                    std::string(PIG_CLI_TINY_ONLY ? (PIG_CLI_WITH_TINY ? "tiny lidar" : "nothing")
+                                                  : (PIG_CLI_WITH_TINY ? "small pixels, small and tiny lidar"
+                                                                       : "small pixels, small lidar")) +
+                    ")");
 }
 
 }  // namespace pig::tools

@@ -12,6 +12,11 @@
 #ifndef PIG_CLI_TINY_ONLY
 #define PIG_CLI_TINY_ONLY 0
 #endif
+// PIG_CLI_WITH_TINY (per method_NAME.cpp, from the CMake list PIG_CLI_TINY_METHODS):
+// whether that method's runner compiles its Tiny-preset models.
+#ifndef PIG_CLI_WITH_TINY
+#define PIG_CLI_WITH_TINY 0
+#endif
 
 namespace pig::tools {
 

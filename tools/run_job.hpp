@@ -188,7 +188,7 @@ int run_job(const Job& job) {
 
 /// The runner of a privileged method on pixels: its agent template takes
 /// (Cfg, CodecT, PrivN) (PigDreamer, Scaffolder, ...); the Small preset is
-/// compiled unless PIG_CLI_TINY_ONLY, the Tiny one when `WithTiny`.
+/// compiled unless PIG_CLI_TINY_ONLY, the Tiny one when `WithTiny` (PIG_CLI_WITH_TINY).
 template <template <class, template <class, int> class, int> class AgentT, bool WithTiny>
 int run_privileged_pixels(const Job& job, const char* method) {
   [[maybe_unused]] constexpr int P = train::kGoal1Privileged;
