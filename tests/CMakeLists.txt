@@ -12,10 +12,10 @@ if(PIG_SANITIZE)
   target_compile_options(pig_test_main PUBLIC ${PIG_SAN_FLAGS})
 endif()
 
-# Which areas this build compiles. tools/test.sh builds two trees: the layer-level
-# areas under ASan+UBSan, and the compositions, models, agents and CLI plain (see there).
-set(PIG_TEST_AREAS "core;nn;conv;compose;dist;model;agent;train;pig;env;camera" CACHE STRING
-    "test areas (tests/<area>/) to build")
+# Which areas this build compiles: tests/<area>/, and compile_fail and package (the
+# tests below). tools/test.sh splits them over three trees (see there).
+set(PIG_TEST_AREAS "core;nn;conv;compose;dist;model;agent;train;pig;env;camera;compile_fail;package" CACHE STRING
+    "test areas to build")
 
 function(pig_test_area area)
   if(NOT area IN_LIST PIG_TEST_AREAS)
@@ -57,9 +57,8 @@ endif()
 # Compile-fail tests: each tests/compile_fail/NAME.cpp starts with "// expect: REGEX".
 # The test passes only when compiling it fails with a diagnostic matching REGEX, so an
 # unrelated error (a typo, a missing header) does not count as a pass.
-# They run in the plain build only (the sanitized one would repeat them).
 file(GLOB cf_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/compile_fail/*.cpp)
-if(PIG_SANITIZE)
+if(PIG_SANITIZE OR NOT "compile_fail" IN_LIST PIG_TEST_AREAS)
   set(cf_srcs)
 endif()
 foreach(src ${cf_srcs})
@@ -75,7 +74,7 @@ endforeach()
 
 # The package test: install this build, then configure and build a consumer against
 # the install tree with find_package(pig), and run it.
-if(NOT PIG_SANITIZE)
+if(NOT PIG_SANITIZE AND "package" IN_LIST PIG_TEST_AREAS)
   set(pkg_prefix ${CMAKE_BINARY_DIR}/_install)
   add_test(NAME "package: install" COMMAND ${CMAKE_COMMAND} --install ${CMAKE_BINARY_DIR} --prefix ${pkg_prefix})
   set_tests_properties("package: install" PROPERTIES FIXTURES_SETUP pig_installed)

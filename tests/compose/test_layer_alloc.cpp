@@ -88,7 +88,7 @@ void check_no_alloc(const char* what) {
 
 }  // namespace
 
-TEST_CASE("nn: forward + backward allocate nothing after warm-up") {
+TEST_CASE("dense, layer norm, GRU: forward + backward allocate nothing after warm-up") {
   // Sanitizer builds count operator new only (alloc_counter.hpp); the plain
   // build counts malloc too.
   if (!pig::test::counts_malloc()) MESSAGE("sanitized build: counting operator new only");

@@ -38,6 +38,7 @@
 #include "pig/agent/policy.hpp"
 #include "pig/agent/safe_dreamer.hpp"
 #include "pig/agent/scaffolder.hpp"
+#include "pig/agent/world_model_learner.hpp"
 #include "pig/dist/normal_head.hpp"
 #include "pig/io/checkpoint.hpp"
 #include "pig/model/privileged_world_model.hpp"
@@ -125,13 +126,10 @@ class Distill {
 
   Distill(const SafeDreamerConfig& cfg, std::uint64_t seed, LossConfig loss = {}, DistillConfig dcfg = {})
       : cfg_(cfg),
-        loss_(loss),
         rng_(seed),
-        wm_opt_("world_model", cfg.wm_opt),
+        wm_(cfg.wm_opt, loss, rng_),
         student_opt_("student", dcfg.student_opt),
-        work_(WM::make_work()),
         swork_(std::make_unique<Bound<typename Student::Work>>()) {
-    WM::init(wm_.set, rng_);
     teacher_ = std::make_unique<Teacher>(cfg.ac, rng_);
     Actor::init(student_.set, rng_, 1.0);
   }
@@ -140,14 +138,10 @@ class Distill {
   template <class RB>
   TrainMetrics train(const RB& batch) {
     TrainMetrics m;
-    WM::load(batch, work_->set);
-    m.wm = WM::loss(wm_.set, loss_, rng_, work_->set);
-    wm_g_.buffer.set_zero();
-    WM::backward(wm_.set, loss_, work_->set, wm_g_.set);
-    m.wm_grad_norm = wm_opt_.step(wm_.buffer, wm_g_.buffer).grad_norm;
-    m.explore = teacher_->update(wm_.set, work_->set, rng_);
+    m.wm = wm_.step(batch, rng_, m.wm_grad_norm);
+    m.explore = teacher_->update(wm_.params().set, wm_.work(), rng_);
     auto& sw = swork_->set;
-    Student::load(work_->set, teacher_->actor.set, sw);
+    Student::load(wm_.work(), teacher_->actor.set, sw);
     m.ac.actor_loss = Student::loss(student_.set, sw);
     student_g_.buffer.set_zero();
     Student::backward(student_.set, sw, student_g_.set);
@@ -166,13 +160,13 @@ class Distill {
   void act(const S* obs, bool is_first, bool sample, float* action) {
     for (int i = 0; i < Pol::Obs; ++i) policy_.obs()(i, 0) = obs[i];
     const bool first[1] = {is_first};
-    policy_.act(wm_.set, student_.set, first, rng_, sample, action);
+    policy_.act(wm_.params().set, student_.set, first, rng_, sample, action);
   }
   /// Data collection: episodes alternate between teacher (first) and student.
   void act_collect(const S* obs, const float* priv, bool is_first, bool sample, float* action) {
     if (is_first) teacher_turn_ = teacher_turn_ != 0 ? 0 : 1;
     if (teacher_turn_ != 0)
-      tpol_.act(wm_.set, teacher_->actor.set, obs, priv, is_first, rng_, sample, action);
+      tpol_.act(wm_.params().set, teacher_->actor.set, obs, priv, is_first, rng_, sample, action);
     else
       act(obs, is_first, sample, action);
   }
@@ -181,7 +175,7 @@ class Distill {
   Pol& policy() { return policy_; }
 
   void add_to(Checkpoint& ck) {
-    ck.add("wm", wm_).add("wm_opt", wm_opt_);
+    wm_.add_to(ck);
     ck.add("student", student_).add("student_opt", student_opt_);
     teacher_->add_to(ck, "teacher_");
     ck.add_value("teacher_turn", teacher_turn_);
@@ -191,8 +185,8 @@ class Distill {
   void sync_to_checkpoint() { teacher_->sync_to_checkpoint(); }
   void sync_from_checkpoint() { teacher_->sync_from_checkpoint(); }
 
-  Bound<typename WM::Params>& world_model() { return wm_; }
-  const typename WM::Work& world_model_work() const { return work_->set; }
+  Bound<typename WM::Params>& world_model() { return wm_.params(); }
+  const typename WM::Work& world_model_work() const { return wm_.work(); }
   Bound<typename Actor::Params>& deployed_actor() { return student_; }
   /// The teacher's actor-critic (the trainer logs its terms as the exploration actor's).
   Teacher& explore_actor_critic() { return *teacher_; }
@@ -204,15 +198,11 @@ class Distill {
 
  private:
   SafeDreamerConfig cfg_;
-  LossConfig loss_;
   Rng rng_;
-  Bound<typename WM::Params> wm_;
-  Bound<typename WM::Grads> wm_g_;
-  AdamGroup<typename WM::Params> wm_opt_;
+  WorldModelLearner<WM> wm_;  // after rng_: it draws its initial parameters from it
   Bound<typename Actor::Params> student_;
   Bound<typename Actor::Grads> student_g_;
   AdamGroup<typename Actor::Params> student_opt_;
-  std::unique_ptr<Bound<typename WM::Work>> work_;
   std::unique_ptr<Bound<typename Student::Work>> swork_;
   std::unique_ptr<Teacher> teacher_;
   Pol policy_;

@@ -19,6 +19,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <memory>
+#include <type_traits>
 
 #include "pig/core/error.hpp"
 #include "pig/core/gemm.hpp"
@@ -27,6 +28,35 @@
 #include "pig/dist/normal_head.hpp"
 
 namespace pig::agent {
+
+namespace detail {
+
+/// The second half of a control step, shared by Policy and ExplorePolicy
+/// (agent/scaffolder.hpp) once img_step and the posterior have filled w.img and
+/// w.post: draw z' (or take its mode), carry h', form the actor's input [h'; z'],
+/// draw the action (or take its mode) and keep its clipped value as a_prev, which
+/// is also what the environment executes.
+template <class Dist, class Actor, class Normal, class Work>
+void act_from_posterior(const typename Actor::Params& actor, Work& w, Rng& rng, bool sample) {
+  using S = typename Work::Scalar;
+  constexpr int D = std::remove_reference_t<decltype(w.h)>::rows;
+  constexpr int SK = std::remove_reference_t<decltype(w.z)>::rows;
+  if (sample)
+    Dist::sample(w.post.post.map(), rng, w.z.map());
+  else
+    Dist::mode(w.post.post.map(), w.z.map());
+  w.h.map() = w.img.h.map();
+  w.feat.map().template topRows<D>() = w.h.map();
+  w.feat.map().template bottomRows<SK>() = w.z.map();
+  Actor::forward(actor, w.feat.map(), w.actor_out.map(), w.actor_c);
+  if (sample)
+    Normal::forward(w.actor_out.map(), rng, w.normal, w.action.map());
+  else
+    Normal::mode(w.actor_out.map(), w.action.map());
+  w.a_prev.map() = w.action.map().cwiseMax(S(-1)).cwiseMin(S(1));
+}
+
+}  // namespace detail
 
 template <class WM, class Actor, int W = 1>
 class Policy {
@@ -105,19 +135,7 @@ class Policy {
     Codec::encode_enc(enc, w.obs.map(), w.embed.map(), w.enc);
     R::img_step(rssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
     R::posterior(rssm, w.img.h.map(), w.embed.map(), w.post);
-    if (sample)
-      R::Dist::sample(w.post.post.map(), rng, w.z.map());
-    else
-      R::Dist::mode(w.post.post.map(), w.z.map());
-    w.h.map() = w.img.h.map();
-    w.feat.map().template topRows<D>() = w.h.map();
-    w.feat.map().template bottomRows<SK>() = w.z.map();
-    Actor::forward(actor, w.feat.map(), w.actor_out.map(), w.actor_c);
-    if (sample)
-      Normal::forward(w.actor_out.map(), rng, w.normal, w.action.map());
-    else
-      Normal::mode(w.actor_out.map(), w.action.map());
-    w.a_prev.map() = w.action.map().cwiseMax(S(-1)).cwiseMin(S(1));
+    detail::act_from_posterior<typename R::Dist, Actor, Normal>(actor, w, rng, sample);
     for (int i = 0; i < A * W; ++i) actions[i] = static_cast<float>(w.a_prev.data[i]);
   }
 

@@ -18,6 +18,7 @@
 
 #include "pig/agent/actor_critic.hpp"
 #include "pig/agent/policy.hpp"
+#include "pig/agent/world_model_learner.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"
 #include "pig/io/checkpoint.hpp"
@@ -52,8 +53,7 @@ class Dreamer {
   using LossConfig = typename WM::LossConfig;
 
   Dreamer(const SafeDreamerConfig& cfg, std::uint64_t seed, LossConfig loss = {})
-      : cfg_(cfg), loss_(loss), rng_(seed), wm_opt_("world_model", cfg.wm_opt), work_(WM::make_work()) {
-    WM::init(wm_.set, rng_);
+      : cfg_(cfg), rng_(seed), wm_(cfg.wm_opt, loss, rng_) {
     ac_ = std::make_unique<AC>(cfg.ac, rng_);
   }
 
@@ -61,14 +61,10 @@ class Dreamer {
   template <class RB>
   TrainMetrics train(const RB& batch) {
     TrainMetrics m;
-    WM::load(batch, work_->set);
-    m.wm = WM::loss(wm_.set, loss_, rng_, work_->set);
-    wm_g_.buffer.set_zero();
-    WM::backward(wm_.set, loss_, work_->set, wm_g_.set);
-    m.wm_grad_norm = wm_opt_.step(wm_.buffer, wm_g_.buffer).grad_norm;
+    m.wm = wm_.step(batch, rng_, m.wm_grad_norm);
     // The actor-critic starts from the posteriors of the pre-update forward
     // (SafeDreamer passes the world model's `post` to the behaviour update).
-    m.ac = ac_->update(wm_.set, work_->set, rng_);
+    m.ac = ac_->update(wm_.params().set, wm_.work(), rng_);
     return m;
   }
 
@@ -77,7 +73,7 @@ class Dreamer {
   void act(const S* obs, bool is_first, bool sample, float* action) {
     for (int i = 0; i < Pol::Obs; ++i) policy_.obs()(i, 0) = obs[i];
     const bool first[1] = {is_first};
-    policy_.act(wm_.set, ac_->actor.set, first, rng_, sample, action);
+    policy_.act(wm_.params().set, ac_->actor.set, first, rng_, sample, action);
   }
   Pol& policy() { return policy_; }
 
@@ -85,7 +81,7 @@ class Dreamer {
   /// normaliser, the Lagrangian and the RNG, so that a resumed run continues
   /// bit-for-bit.
   void add_to(Checkpoint& ck) {
-    ck.add("wm", wm_).add("wm_opt", wm_opt_);
+    wm_.add_to(ck);
     ac_->add_to(ck, "");
     ck.add("rng", rng_);
   }
@@ -93,9 +89,9 @@ class Dreamer {
   void sync_to_checkpoint() { ac_->sync_to_checkpoint(); }
   void sync_from_checkpoint() { ac_->sync_from_checkpoint(); }
 
-  Bound<typename WM::Params>& world_model() { return wm_; }
+  Bound<typename WM::Params>& world_model() { return wm_.params(); }
   /// The activations of the last world-model forward (its posteriors start imagination).
-  const typename WM::Work& world_model_work() const { return work_->set; }
+  const typename WM::Work& world_model_work() const { return wm_.work(); }
   AC& actor_critic() { return *ac_; }
   /// What runs at deployment beside the naive encoder and RSSM (export, evaluation).
   using Actor = typename AC::Actor;
@@ -107,12 +103,8 @@ class Dreamer {
 
  private:
   SafeDreamerConfig cfg_;
-  LossConfig loss_;
   Rng rng_;
-  Bound<typename WM::Params> wm_;
-  Bound<typename WM::Grads> wm_g_;
-  AdamGroup<typename WM::Params> wm_opt_;
-  std::unique_ptr<Bound<typename WM::Work>> work_;
+  WorldModelLearner<WM> wm_;  // after rng_: it draws its initial parameters from it
   std::unique_ptr<AC> ac_;
   Pol policy_;
 };

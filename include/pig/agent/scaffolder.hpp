@@ -29,6 +29,7 @@
 #include <memory>
 #include <string>
 
+#include "pig/agent/policy.hpp"
 #include "pig/agent/safe_dreamer.hpp"
 #include "pig/model/imagine.hpp"
 #include "pig/model/privileged_world_model.hpp"
@@ -148,19 +149,7 @@ class ExplorePolicy {
       Codec::encode_enc(wm.fcodec.enc, w.obs.map(), w.embed.map().template bottomRows<EPF - EP>(), w.enc);
     RP::img_step(wm.prssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
     RP::posterior(wm.prssm, w.img.h.map(), w.embed.map(), w.post);
-    if (sample)
-      RP::Dist::sample(w.post.post.map(), rng, w.z.map());
-    else
-      RP::Dist::mode(w.post.post.map(), w.z.map());
-    w.h.map() = w.img.h.map();
-    w.feat.map().template topRows<D>() = w.h.map();
-    w.feat.map().template bottomRows<SK>() = w.z.map();
-    Actor::forward(actor, w.feat.map(), w.actor_out.map(), w.actor_c);
-    if (sample)
-      Normal::forward(w.actor_out.map(), rng, w.normal, w.action.map());
-    else
-      Normal::mode(w.actor_out.map(), w.action.map());
-    w.a_prev.map() = w.action.map().cwiseMax(S(-1)).cwiseMin(S(1));
+    detail::act_from_posterior<typename RP::Dist, Actor, Normal>(actor, w, rng, sample);
     for (int i = 0; i < A; ++i) action[i] = static_cast<float>(w.a_prev.data[i]);
   }
 
