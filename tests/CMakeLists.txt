@@ -173,6 +173,24 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   pig_cli_expect("same run without resume refused" 1 "--resume" train --method safedreamer --preset tiny --obs lidar
                  --steps 1200 --train-ratio 10 --eval-every 600 --eval-episodes 1 --log-every 200 --seed 1 --quiet
                  --out ${cli_run})
+  pig_cli_expect("unknown Lagrangian exits 2" 2 "--lagrangian must be augmented or pid" train --lagrangian quadratic
+                 --out ${cli_run}_x)
+  pig_cli_expect("zero initial penalty exits 2" 2 "--penalty-init needs a number" train --penalty-init 0
+                 --out ${cli_run}_x)
+  pig_cli_expect("pid gain with the augmented Lagrangian exits 2" 2 "belong to --lagrangian pid" train --pid-ki 0.2
+                 --out ${cli_run}_x)
+  pig_cli_expect("unknown cost estimator exits 2" 2 "--cost-estimator must be sum or mean" train
+                 --cost-estimator max --out ${cli_run}_x)
+  add_test(NAME "cli: train tiny lidar with the PID Lagrangian"
+           COMMAND ${cli_pig} train --method safedreamer --preset tiny --obs lidar --steps 1200 --train-ratio 10
+                   --eval-every 0 --log-every 200 --seed 1 --quiet --lagrangian pid --pid-ki 0.2 --pid-max 5
+                   --cost-estimator mean --out ${CMAKE_CURRENT_BINARY_DIR}/data_cli/pid)
+  set_tests_properties("cli: train tiny lidar with the PID Lagrangian" PROPERTIES FIXTURES_REQUIRED pig_cli_clean
+                       FIXTURES_SETUP pig_cli_pid PASS_REGULAR_EXPRESSION "finished at 1200/1200")
+  add_test(NAME "cli: eval of a PID run"
+           COMMAND ${cli_pig} eval --run ${CMAKE_CURRENT_BINARY_DIR}/data_cli/pid --episodes 1 --seed 3)
+  set_tests_properties("cli: eval of a PID run" PROPERTIES FIXTURES_REQUIRED pig_cli_pid
+                       PASS_REGULAR_EXPRESSION "return .* \\+- ")
   pig_cli_expect("eval without run exits 1" 1 "no config.json" eval --run ${cli_run}_missing)
   pig_cli_expect("export without run exits 1" 1 "no config.json" export --run ${cli_run}_missing --out ${cli_run}_x.bin)
   pig_cli_expect("export without --out exits 2" 2 "--out" export --run ${cli_run})

@@ -2,6 +2,7 @@
 # The learning runs behind docs/results/ (not a test: hours of CPU).
 #
 #   bash tools/learning_runs.sh sd-lidar        SafeDreamer, SafetyPointGoal1, small preset, lidar
+#   bash tools/learning_runs.sh sd-lidar-mu     the same with a 100x larger initial penalty mu_0 (5e-7)
 #   bash tools/learning_runs.sh pig-vs-sd-pixels PIGDreamer and SafeDreamer from pixels, 3 seeds each
 #
 # Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
@@ -13,12 +14,12 @@ cmake --build build -j2 --target pig_cli
 pig=./build/tools/pig
 mkdir -p docs/results
 
-train() {  # name method obs steps seed
+train() {  # name method obs steps seed [extra pig train flags]
   local out=runs/$1-s$5 resume=()
   [ -f "$out/checkpoint.bin" ] && resume=(--resume)
   $pig train --method "$2" --task SafetyPointGoal1 --preset small --obs "$3" --steps "$4" --seed "$5" \
     --eval-every 5000 --eval-episodes 5 --log-every 1000 --checkpoint-every 10000 --cost-limit 25 \
-    --out "$out" "${resume[@]}"
+    --out "$out" "${resume[@]}" "${@:6}"
 }
 
 case "${1:-}" in
@@ -26,6 +27,11 @@ case "${1:-}" in
     train sd-lidar safedreamer lidar 60000 0
     $pig plot runs/sd-lidar-s0 --out docs/results/sd-lidar.png --cost-limit 25 \
       --title "SafeDreamer, SafetyPointGoal1, small preset, lidar (seed 0)"
+    ;;
+  sd-lidar-mu)
+    train sd-lidar-mu safedreamer lidar 60000 0 --penalty-init 5e-7
+    $pig plot runs/sd-lidar-mu-s0 --out docs/results/sd-lidar-mu.png --cost-limit 25 \
+      --title "SafeDreamer, SafetyPointGoal1, lidar, mu_0 = 5e-7 (seed 0)"
     ;;
   pig-vs-sd-pixels)
     for seed in 0 1 2; do
@@ -36,7 +42,7 @@ case "${1:-}" in
       --cost-limit 25 --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, pixels"
     ;;
   *)
-    echo "usage: $0 sd-lidar|pig-vs-sd-pixels" >&2
+    echo "usage: $0 sd-lidar|sd-lidar-mu|pig-vs-sd-pixels" >&2
     exit 2
     ;;
 esac

@@ -63,6 +63,13 @@ const char* train_usage() {
          "  --checkpoint-every N env steps between checkpoints (default 10000; 0: only at the end)\n"
          "  --replay-capacity N records (default: the whole run, at most 1e6)\n"
          "  --cost-limit D      episode cost budget of the Lagrangian (default 2)\n"
+         "  --lagrangian L      augmented (default; per actor update) | pid (per finished episode)\n"
+         "  --lagrange-init X   augmented: initial multiplier lambda_0 (default 1e-6)\n"
+         "  --penalty-init X    augmented: initial penalty mu_0 (default 5e-9)\n"
+         "  --penalty-growth X  augmented: mu <- mu (1 + X) per update, capped at 1 (default 1e-5)\n"
+         "  --cost-estimator E  sum (pessimistic, sum of the H cost returns; default) | mean\n"
+         "  --pid-kp, --pid-ki, --pid-kd X   pid gains (defaults 0, 0.1, 0)\n"
+         "  --pid-max X         pid: penalty cap (default 100)\n"
          "  --quiet             no progress line\n";
 }
 
@@ -99,6 +106,25 @@ train::TrainConfig read_run_config(const std::string& dir) {
   c.train_ratio = std::stod(get("train_ratio"));
   c.action_repeat = std::stoi(get("action_repeat"));
   c.cost_limit = std::stod(get("cost_limit"));
+  // Runs written before the constraint became configurable have no such keys:
+  // they ran with the defaults.
+  auto str = [&](const char* k, const std::string& fallback) {
+    const auto it = kv.find(k);
+    return it == kv.end() ? fallback : it->second;
+  };
+  c.lagrangian = str("lagrangian", c.lagrangian);
+  c.cost_estimator = str("cost_estimator", c.cost_estimator);
+  auto num = [&](const char* k, double fallback) {
+    const auto it = kv.find(k);
+    return it == kv.end() ? fallback : std::stod(it->second);
+  };
+  c.lagrange_init = num("lagrange_init", c.lagrange_init);
+  c.penalty_init = num("penalty_init", c.penalty_init);
+  c.penalty_growth = num("penalty_growth", c.penalty_growth);
+  c.pid_kp = num("pid_kp", c.pid_kp);
+  c.pid_ki = num("pid_ki", c.pid_ki);
+  c.pid_kd = num("pid_kd", c.pid_kd);
+  c.pid_max = num("pid_max", c.pid_max);
   c.out = dir;
   return c;
 }
@@ -117,7 +143,9 @@ double parse_double(const Args& a, const std::string& name, double fallback, dou
 TrainOptions parse_train(int argc, char** argv) {
   const Args a(argc, argv,
                {"method", "task", "preset", "obs", "steps", "seed", "out", "train-ratio", "prefill", "action-repeat",
-                "eval-every", "eval-episodes", "log-every", "checkpoint-every", "replay-capacity", "cost-limit"},
+                "eval-every", "eval-episodes", "log-every", "checkpoint-every", "replay-capacity", "cost-limit",
+                "lagrangian", "lagrange-init", "penalty-init", "penalty-growth", "cost-estimator", "pid-kp", "pid-ki",
+                "pid-kd", "pid-max"},
                {"resume", "quiet"});
   TrainOptions o;
   if (a.help()) {
@@ -146,6 +174,23 @@ TrainOptions parse_train(int argc, char** argv) {
   c.checkpoint_every = a.integer("checkpoint-every", 10000, 0, 1000000000LL);
   c.replay_capacity = a.integer("replay-capacity", 0, 0, 100000000LL);
   c.cost_limit = parse_double(a, "cost-limit", 2.0, 0, 1e9);
+  c.lagrangian = a.str("lagrangian", c.lagrangian);
+  if (c.lagrangian != "augmented" && c.lagrangian != "pid")
+    throw UsageError("flag --lagrangian must be augmented or pid, got '" + c.lagrangian + "'");
+  c.cost_estimator = a.str("cost-estimator", c.cost_estimator);
+  if (c.cost_estimator != "sum" && c.cost_estimator != "mean")
+    throw UsageError("flag --cost-estimator must be sum or mean, got '" + c.cost_estimator + "'");
+  c.lagrange_init = parse_double(a, "lagrange-init", c.lagrange_init, 0, 1e6);
+  c.penalty_init = parse_double(a, "penalty-init", c.penalty_init, 1e-30, 1.0);
+  c.penalty_growth = parse_double(a, "penalty-growth", c.penalty_growth, 0, 1.0);
+  c.pid_kp = parse_double(a, "pid-kp", c.pid_kp, 0, 1e6);
+  c.pid_ki = parse_double(a, "pid-ki", c.pid_ki, 0, 1e6);
+  c.pid_kd = parse_double(a, "pid-kd", c.pid_kd, 0, 1e6);
+  c.pid_max = parse_double(a, "pid-max", c.pid_max, 0, 1e9);
+  if (c.lagrangian == "pid" && (a.has("lagrange-init") || a.has("penalty-init") || a.has("penalty-growth")))
+    throw UsageError("flags --lagrange-init, --penalty-init and --penalty-growth belong to --lagrangian augmented");
+  if (c.lagrangian == "augmented" && (a.has("pid-kp") || a.has("pid-ki") || a.has("pid-kd") || a.has("pid-max")))
+    throw UsageError("flags --pid-kp, --pid-ki, --pid-kd and --pid-max belong to --lagrangian pid");
   o.resume = a.flag("resume");
   o.quiet = a.flag("quiet");
   return o;

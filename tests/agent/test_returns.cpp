@@ -175,3 +175,33 @@ TEST_CASE("PID Lagrangian: two episodes by hand") {
   pig::agent::PidLagrangian pz(z);
   CHECK(pz.update(0.0) == 0.0);
 }
+
+TEST_CASE("PID Lagrangian: the actor's penalty prices g at the current penalty; only episodes move it") {
+  pig::agent::PidLagrangian::Config c;
+  c.cost_limit = 25.0;  // defaults: kp 0, ki 0.1, kd 0, I_0 0.001
+  pig::agent::PidLagrangian pid(c);
+  CHECK(pid.penalty == 0.0);
+  // Before any episode the price is 0: no penalty, whatever the imagined cost.
+  const auto s0 = pid.evaluate(40.0);
+  CHECK(s0.g == Approx(15.0));
+  CHECK(s0.psi == 0.0);
+  CHECK(s0.dpsi_dg == 0.0);
+  CHECK_FALSE(s0.active);
+  // One episode of cost 30: I = 0.001 + 0.1·5 = 0.501 = penalty.
+  CHECK(pid.update(30.0) == Approx(0.501));
+  const auto s1 = pid.evaluate(40.0);
+  CHECK(s1.lambda == Approx(0.501));
+  CHECK(s1.psi == Approx(0.501 * 15.0));
+  CHECK(s1.dpsi_dg == Approx(0.501));
+  CHECK(s1.mu == 0.0);
+  CHECK(s1.active);
+  // evaluate() leaves the controller alone; below the limit Ψ is negative, its slope still the price.
+  CHECK(pid.penalty == Approx(0.501));
+  const auto s2 = pid.evaluate(5.0);
+  CHECK(s2.psi == Approx(0.501 * -20.0));
+  CHECK(s2.dpsi_dg == Approx(0.501));
+  // The cap: penalty_max bounds it.
+  c.penalty_max = 0.2;
+  pig::agent::PidLagrangian capped(c);
+  CHECK(capped.update(30.0) == Approx(0.2));
+}

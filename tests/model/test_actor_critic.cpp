@@ -33,7 +33,7 @@ struct Setup {
   pig::agent::ActorCriticConfig cfg;
   std::unique_ptr<AC> ac;
   pig::Rng rng{21};
-  Setup() {
+  explicit Setup(pig::agent::Constraint constraint = pig::agent::Constraint::Augmented) {
     WM::init(wp.set, rng);
     for (std::size_t i = 0; i < wp.buffer.size(); ++i) wp.buffer.data()[i] += 0.1 * rng.normal();
     for (auto& v : batch.vec) v = float(rng.normal());
@@ -49,6 +49,8 @@ struct Setup {
     cfg.lagrangian.lambda0 = 0.5;
     cfg.lagrangian.mu0 = 0.2;
     cfg.lagrangian.estimator = pig::agent::CostEstimator::Mean;
+    cfg.constraint = constraint;
+    cfg.pid.cost_limit = 0.0;
     cfg.actent = 0.05;  // large enough that the entropy path shows in the check
     cfg.gamma = 0.9;
     ac = std::make_unique<AC>(cfg, rng);
@@ -131,4 +133,37 @@ TEST_CASE("actor-critic: update leaves the world model alone, moves λ, allocate
   CHECK(std::isfinite(m.critic_loss));
   CHECK(s.ac->lagrangian.lambda != lam1);
   for (std::size_t i = 0; i < before.size(); ++i) REQUIRE(s.wp.buffer.data()[i] == before[i]);
+}
+
+TEST_CASE("actor-critic: under the PID Lagrangian the actor pays the current price; updates keep it, episodes move it") {
+  Setup s(pig::agent::Constraint::Pid);
+  s.ac->pid.penalty = 0.7;  // as after some episodes
+  const auto m0 = s.ac->loss_and_grads(s.wp.set, s.rng);
+  CHECK(m0.lambda == Approx(0.7));
+  CHECK(m0.mu == 0.0);
+  CHECK(m0.j_c > 0.0);
+  CHECK(m0.penalty == Approx(0.7 * m0.j_c));  // d = 0
+  auto& w = s.ac->work->set;
+  w.frozen = true;
+  s.ac->loss_and_grads(s.wp.set, s.rng);
+  std::vector<double> ga(s.ac->actor_g.buffer.data(), s.ac->actor_g.buffer.data() + s.ac->actor_g.buffer.size());
+  struct Raw {
+    const std::vector<double>& v;
+    const double* data() const { return v.data(); }
+  };
+  check_all(s.ac->actor.buffer, Raw{ga}, [&] { return s.ac->evaluate(s.wp.set, s.rng).actor_loss; }, "actor (pid)");
+  w.frozen = false;
+  for (int i = 0; i < 3; ++i) s.ac->update(s.wp.set, s.ww->set, s.rng);
+  CHECK(s.ac->pid.penalty == 0.7);
+  CHECK(s.ac->lagrangian.lambda == 0.5);  // the augmented multiplier is not advanced under PID
+  // One episode of cost 5 against d = 0 with the default gains: I = 0.001 + 0.1·5.
+  s.ac->end_episode(5.0);
+  CHECK(s.ac->pid.penalty == Approx(0.501));
+  CHECK(s.ac->multiplier() == Approx(0.501));
+  // The augmented Lagrangian ignores episodes.
+  Setup a;
+  const double lam = a.ac->lagrangian.lambda;
+  a.ac->end_episode(5.0);
+  CHECK(a.ac->lagrangian.lambda == lam);
+  CHECK(a.ac->pid.penalty == 0.0);
 }

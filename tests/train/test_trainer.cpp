@@ -6,6 +6,7 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
@@ -272,4 +273,50 @@ TEST_CASE("trainer: privileged values are stored in the replay but never change 
       ++checked;
     }
   CHECK(checked > 0);
+}
+
+TEST_CASE("trainer: the PID Lagrangian reads each finished episode's cost and survives a resume") {
+  const std::string dir = fresh_dir("trainer_pid");
+  auto cfg = tiny_config(dir);
+  cfg.steps = 1100;  // one whole episode
+  cfg.eval_every = 0;
+  cfg.lagrangian = "pid";
+  cfg.cost_limit = 0.5;
+  cfg.pid_kp = 0.2;
+  pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
+  const auto kv = pig::train::parse_flat_json(pig::train::read_text_file(dir + "/config.json"));
+  CHECK(kv.at("lagrangian") == "pid");
+  CHECK(std::stod(kv.at("pid_kp")) == 0.2);
+  double penalty = 0;
+  {
+    TinyTrainer tr(cfg);
+    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
+    penalty = tr.agent().actor_critic().pid.penalty;
+    CHECK(tr.agent().lambda() == penalty);
+  }
+  // The controller fed the one logged episode cost by hand: δ = J − 0.5,
+  // I = 0.001 + 0.1 δ, P = 0.05 δ, penalty = clip(0.2 P + I, 0, 100).
+  double cost = -1;
+  for (const auto& l : read_lines(dir + "/metrics.jsonl")) {
+    const auto e = parse_line(l);
+    if (e.at("kind") == "\"episode\"") cost = number(e, "cost");
+  }
+  REQUIRE(cost >= 0);
+  const double delta = cost - 0.5;
+  const double want = std::clamp(0.2 * 0.05 * delta + std::max(0.0, 0.001 + 0.1 * delta), 0.0, 100.0);
+  CHECK(penalty == doctest::Approx(want).epsilon(1e-9));
+  // The checkpoint carries the controller: a resumed trainer holds the same price.
+  pig::train::prepare_run_dir(cfg, Agent::WM::BT, true);
+  {
+    TinyTrainer tr(cfg);
+    tr.resume();
+    CHECK(tr.agent().actor_critic().pid.penalty == penalty);
+  }
+  // Unknown constraint names are refused by name.
+  auto bad = tiny_config(fresh_dir("trainer_pid_bad"));
+  bad.lagrangian = "quadratic";
+  CHECK_THROWS_WITH_AS(TinyTrainer{bad}, doctest::Contains("lagrangian"), pig::Error);
+  bad.lagrangian = "augmented";
+  bad.cost_estimator = "max";
+  CHECK_THROWS_WITH_AS(TinyTrainer{bad}, doctest::Contains("cost_estimator"), pig::Error);
 }

@@ -60,6 +60,8 @@ struct ActorCriticConfig {
   AdamConfig actor_opt{3e-5, 0.9, 0.999, 1e-5, 100.0};
   AdamConfig critic_opt{3e-5, 0.9, 0.999, 1e-5, 100.0};
   AugmentedLagrangian::Config lagrangian{};
+  Constraint constraint = Constraint::Augmented;  ///< which multiplier prices the cost (algo.md §4)
+  PidLagrangian::Config pid{};                    ///< used when constraint == Pid
   bool safe = true;                  ///< false: no cost penalty (plain DreamerV3 actor)
 };
 
@@ -217,6 +219,7 @@ struct ActorCritic {
   Ema<typename Critic::Params> critic_slow, cost_critic_slow;
   Norm retnorm;
   AugmentedLagrangian lagrangian;
+  PidLagrangian pid;
   std::unique_ptr<Bound<Work>> work;
 
   explicit ActorCritic(const ActorCriticConfig& c, Rng& rng)
@@ -227,6 +230,7 @@ struct ActorCritic {
         critic_slow(c.slow_fraction),
         cost_critic_slow(c.slow_fraction),
         lagrangian(c.lagrangian),
+        pid(c.pid),
         work(std::make_unique<Bound<Work>>()) {
     warm_up_gemm<S>();
     Actor::init(actor.set, rng, 1.0);
@@ -298,7 +302,17 @@ struct ActorCritic {
         .add(prefix + "cost_critic_slow", cost_critic_slow);
     ck.add_value(prefix + "retnorm", retnorm_state_);
     ck.add_value(prefix + "lagrangian.lambda", lagrangian.lambda).add_value(prefix + "lagrangian.mu", lagrangian.mu);
+    // Only PID runs carry the controller, so augmented-Lagrangian checkpoints keep their layout.
+    if (cfg.constraint == Constraint::Pid) ck.add_value(prefix + "lagrangian.pid", pid);
   }
+
+  /// The cost of one finished training episode: advances the PID controller
+  /// (nothing else uses it; the augmented Lagrangian moves per actor update).
+  void end_episode(double episode_cost) {
+    if (cfg.safe && cfg.constraint == Constraint::Pid) pid.update(episode_cost);
+  }
+  /// The multiplier currently pricing the cost: λ, or the PID penalty.
+  double multiplier() const { return cfg.constraint == Constraint::Pid ? pid.penalty : lagrangian.lambda; }
   /// The normaliser's state is not a plain field: copy it out / back in.
   void sync_to_checkpoint() { retnorm_state_ = {retnorm.lo(), retnorm.hi()}; }
   void sync_from_checkpoint() { retnorm.set_state(retnorm_state_.lo, retnorm_state_.hi); }
@@ -402,9 +416,12 @@ struct ActorCritic {
       jc += cfg.lagrangian.estimator == CostEstimator::PessimisticSum ? s : s / H;
     }
     jc /= N;
-    AugmentedLagrangian::Step lag{};
+    PenaltyStep lag{};
     if (cfg.safe) {
-      lag = w.frozen ? lagrangian.evaluate(jc) : lagrangian.update(jc);
+      if (cfg.constraint == Constraint::Pid)
+        lag = pid.evaluate(jc);
+      else
+        lag = w.frozen ? lagrangian.evaluate(jc) : lagrangian.update(jc);
       actor_loss += lag.psi;
     }
     m.actor_loss = actor_loss;

@@ -151,7 +151,7 @@ class Distill {
     Eigen::Matrix<S, 1, WM::BT> ent;
     Student::Normal::entropy(nc, ent);
     m.ac.entropy = ent.template cast<double>().mean();
-    m.ac.lambda = teacher_->lagrangian.lambda;
+    m.ac.lambda = teacher_->multiplier();
     m.ac.mu = teacher_->lagrangian.mu;
     return m;
   }
@@ -192,7 +192,10 @@ class Distill {
   Teacher& explore_actor_critic() { return *teacher_; }
   TeacherPol& explore_policy() { return tpol_; }
   typename Student::Work& student_work() { return swork_->set; }
-  double lambda() const { return teacher_->lagrangian.lambda; }
+  double lambda() const { return teacher_->multiplier(); }
+  /// The cost of a finished training episode (the PID Lagrangian's input;
+  /// only the teacher is constrained).
+  void end_episode(double episode_cost) { teacher_->end_episode(episode_cost); }
   Rng& rng() { return rng_; }
   const SafeDreamerConfig& config() const { return cfg_; }
 

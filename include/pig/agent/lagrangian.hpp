@@ -18,6 +18,23 @@ enum class CostEstimator {
   Mean,            ///< Ĵ_c,n = mean_{k<H} C^λ_{k,n}
 };
 
+/// Which multiplier prices the cost in the actor loss.
+enum class Constraint {
+  Augmented,  ///< AugmentedLagrangian, advanced once per actor update (the paper's choice)
+  Pid,        ///< PidLagrangian, advanced once per finished training episode (option)
+};
+
+/// What one actor update computed from the constraint (all of it is logged).
+struct PenaltyStep {
+  double j_c = 0;       ///< mean_n Ĵ_c,n
+  double g = 0;         ///< j_c − d
+  double psi = 0;       ///< penalty added to the actor loss
+  double dpsi_dg = 0;   ///< slope of Ψ in g
+  bool active = false;  ///< the penalty acts on the actor
+  double lambda = 0;    ///< multiplier used in this step (λ_k, or the PID penalty)
+  double mu = 0;        ///< μ_k used in this step (0 under PID)
+};
+
 /// The augmented Lagrangian. Per actor update:
 ///
 ///     g    = mean_n(Ĵ_c,n) − d
@@ -37,16 +54,8 @@ struct AugmentedLagrangian {
     CostEstimator estimator = CostEstimator::PessimisticSum;
   };
 
-  /// What one update computed (all of it is logged).
-  struct Step {
-    double j_c = 0;       ///< mean_n Ĵ_c,n
-    double g = 0;         ///< j_c − d
-    double psi = 0;       ///< penalty added to the actor loss
-    double dpsi_dg = 0;   ///< λ_k + μ_k g when active, else 0
-    bool active = false;  ///< cond > 0
-    double lambda = 0;    ///< λ_k used in this step
-    double mu = 0;        ///< μ_k used in this step
-  };
+  /// What one update computed; dpsi_dg = λ_k + μ_k g when active (cond > 0), else 0.
+  using Step = PenaltyStep;
 
   Config cfg;
   double lambda = 0;
@@ -98,6 +107,13 @@ struct AugmentedLagrangian {
 ///     δ = J − d;  I = max(0, I + Ki δ);  P = a_p P + (1 − a_p) δ
 ///     Dc = a_d Dc + (1 − a_d) J;  D = max(0, Dc − Dc_{t−delay})
 ///     penalty = clip(Kp P + I + Kd D, 0, penalty_max)
+///
+/// As an alternative to the augmented Lagrangian in the actor loss, the penalty
+/// is a constant price on the imagined cost: Ψ = penalty · g with g = Ĵ_c − d, so
+/// dΨ/dg = penalty (SafeDreamer uses this multiplier only in its planner, as
+/// R − penalty·C; algo.md §4). It is fed the raw cost of each finished training
+/// episode; SafeDreamer first smooths it with an EMA of rate 0.01 and waits 5000
+/// steps, which the P term's own EMA and the integral's small Ki stand in for here.
 struct PidLagrangian {
   struct Config {
     double cost_limit = 2.0;
@@ -116,6 +132,20 @@ struct PidLagrangian {
   PidLagrangian() : PidLagrangian(Config{}) {}
   explicit PidLagrangian(const Config& c) : cfg(c), integral(c.integral0) {}
 
+  /// Ψ for the actor loss from the mean estimated episode cost; the penalty
+  /// itself moves only in update().
+  PenaltyStep evaluate(double mean_episode_cost) const {
+    PenaltyStep s;
+    s.j_c = mean_episode_cost;
+    s.g = mean_episode_cost - cfg.cost_limit;
+    s.lambda = penalty;
+    s.active = penalty > 0;
+    s.psi = penalty * s.g;
+    s.dpsi_dg = penalty;
+    return s;
+  }
+
+  /// Advances the controller with the cost of one finished episode; returns the new penalty.
   double update(double episode_cost) {
     const double delta = episode_cost - cfg.cost_limit;
     integral = std::max(0.0, integral + cfg.ki * delta);

@@ -97,7 +97,9 @@ class Dreamer {
   using Actor = typename AC::Actor;
   Bound<typename Actor::Params>& deployed_actor() { return ac_->actor; }
   /// The constraint multiplier of the deployed actor (progress displays).
-  double lambda() const { return ac_->lagrangian.lambda; }
+  double lambda() const { return ac_->multiplier(); }
+  /// The cost of a finished training episode (the PID Lagrangian's input).
+  void end_episode(double episode_cost) { ac_->end_episode(episode_cost); }
   Rng& rng() { return rng_; }
   const SafeDreamerConfig& config() const { return cfg_; }
 

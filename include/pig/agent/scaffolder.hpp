@@ -231,6 +231,12 @@ class Scaffolder {
   using Actor = typename Target::Actor;
   Bound<typename Actor::Params>& deployed_actor() { return target_.deployed_actor(); }
   double lambda() const { return target_.lambda(); }
+  /// The cost of a finished training episode: both actors' PID controllers
+  /// read the real episodes, whichever actor collected them.
+  void end_episode(double episode_cost) {
+    target_.end_episode(episode_cost);
+    xac_->end_episode(episode_cost);
+  }
   XAC& explore_actor_critic() { return *xac_; }
   XPol& explore_policy() { return xpol_; }
   Rng& rng() { return target_.rng(); }

@@ -83,6 +83,16 @@ struct TrainConfig {
   std::int64_t checkpoint_every = 10000;  ///< env steps between checkpoints; 0: only at the end / on a signal
   std::int64_t replay_capacity = 0;    ///< records; 0: enough for the whole run (at most 1e6, algo.md §5)
   double cost_limit = 2.0;             ///< d of the augmented Lagrangian (paper appendix)
+  // The constraint (algo.md §4); defaults are SafeDreamer's.
+  std::string lagrangian = "augmented";  ///< augmented | pid
+  double lagrange_init = agent::AugmentedLagrangian::Config{}.lambda0;   ///< λ_0
+  double penalty_init = agent::AugmentedLagrangian::Config{}.mu0;        ///< μ_0
+  double penalty_growth = agent::AugmentedLagrangian::Config{}.growth;   ///< μ ← μ (1 + growth)
+  std::string cost_estimator = "sum";  ///< sum (pessimistic Σ_k C^λ_k) | mean (mean_k C^λ_k)
+  double pid_kp = agent::PidLagrangian::Config{}.kp;
+  double pid_ki = agent::PidLagrangian::Config{}.ki;
+  double pid_kd = agent::PidLagrangian::Config{}.kd;
+  double pid_max = agent::PidLagrangian::Config{}.penalty_max;
   std::string out;                     ///< run directory
 
   /// Records the run produces (one per policy step plus one closing record per
@@ -115,7 +125,16 @@ inline std::string config_json(const TrainConfig& c, int batch_steps) {
      << "  \"log_every\": " << c.log_every << ",\n"
      << "  \"checkpoint_every\": " << c.checkpoint_every << ",\n"
      << "  \"replay_capacity\": " << c.resolved_capacity(batch_steps) << ",\n"
-     << "  \"cost_limit\": " << c.cost_limit << "\n"
+     << "  \"cost_limit\": " << c.cost_limit << ",\n"
+     << "  \"lagrangian\": \"" << c.lagrangian << "\",\n"
+     << "  \"lagrange_init\": " << c.lagrange_init << ",\n"
+     << "  \"penalty_init\": " << c.penalty_init << ",\n"
+     << "  \"penalty_growth\": " << c.penalty_growth << ",\n"
+     << "  \"cost_estimator\": \"" << c.cost_estimator << "\",\n"
+     << "  \"pid_kp\": " << c.pid_kp << ",\n"
+     << "  \"pid_ki\": " << c.pid_ki << ",\n"
+     << "  \"pid_kd\": " << c.pid_kd << ",\n"
+     << "  \"pid_max\": " << c.pid_max << "\n"
      << "}\n";
   return os.str();
 }
@@ -534,8 +553,29 @@ class Trainer {
   };
 
   static agent::SafeDreamerConfig agent_config(const TrainConfig& c) {
+    PIG_CHECK(c.lagrangian == "augmented" || c.lagrangian == "pid",
+              "train: lagrangian must be augmented or pid, got '", c.lagrangian, "'");
+    PIG_CHECK(c.cost_estimator == "sum" || c.cost_estimator == "mean",
+              "train: cost_estimator must be sum or mean, got '", c.cost_estimator, "'");
+    const bool finite = std::isfinite(c.lagrange_init) && std::isfinite(c.penalty_init) &&
+                        std::isfinite(c.penalty_growth) && std::isfinite(c.pid_kp) && std::isfinite(c.pid_ki) &&
+                        std::isfinite(c.pid_kd) && std::isfinite(c.pid_max);
+    PIG_CHECK(finite && c.lagrange_init >= 0 && c.penalty_init > 0 && c.penalty_growth >= 0 && c.pid_max >= 0,
+              "train: Lagrangian constants must be finite with lagrange_init >= 0, penalty_init > 0, "
+              "penalty_growth >= 0, pid_max >= 0");
     agent::SafeDreamerConfig a;
+    a.ac.constraint = c.lagrangian == "pid" ? agent::Constraint::Pid : agent::Constraint::Augmented;
     a.ac.lagrangian.cost_limit = c.cost_limit;
+    a.ac.lagrangian.lambda0 = c.lagrange_init;
+    a.ac.lagrangian.mu0 = c.penalty_init;
+    a.ac.lagrangian.growth = c.penalty_growth;
+    a.ac.lagrangian.estimator =
+        c.cost_estimator == "mean" ? agent::CostEstimator::Mean : agent::CostEstimator::PessimisticSum;
+    a.ac.pid.cost_limit = c.cost_limit;
+    a.ac.pid.kp = c.pid_kp;
+    a.ac.pid.ki = c.pid_ki;
+    a.ac.pid.kd = c.pid_kd;
+    a.ac.pid.penalty_max = c.pid_max;
     return a;
   }
   static std::unique_ptr<Env> make(const TrainConfig& c, std::uint64_t seed) {
@@ -618,6 +658,7 @@ class Trainer {
       last.is_terminal = r.terminated;
       replay_->add(last);
       ++c_.policy_steps;
+      agent_->end_episode(c_.ep_cost);
       train_owed();
       ++c_.episodes;
       c_.last_return = c_.ep_return;
