@@ -139,10 +139,10 @@ TEST_CASE("actor-critic: under the PID Lagrangian the actor pays the current pri
   Setup s(pig::agent::Constraint::Pid);
   s.ac->pid.penalty = 0.7;  // as after some episodes
   const auto m0 = s.ac->loss_and_grads(s.wp.set, s.rng);
-  CHECK(m0.lambda == Approx(0.7));
+  CHECK(m0.lambda == doctest::Approx(0.7));
   CHECK(m0.mu == 0.0);
   CHECK(m0.j_c > 0.0);
-  CHECK(m0.penalty == Approx(0.7 * m0.j_c));  // d = 0
+  CHECK(m0.penalty == doctest::Approx(0.7 * m0.j_c));  // d = 0
   auto& w = s.ac->work->set;
   w.frozen = true;
   s.ac->loss_and_grads(s.wp.set, s.rng);
@@ -158,8 +158,8 @@ TEST_CASE("actor-critic: under the PID Lagrangian the actor pays the current pri
   CHECK(s.ac->lagrangian.lambda == 0.5);  // the augmented multiplier is not advanced under PID
   // One episode of cost 5 against d = 0 with the default gains: I = 0.001 + 0.1·5.
   s.ac->end_episode(5.0);
-  CHECK(s.ac->pid.penalty == Approx(0.501));
-  CHECK(s.ac->multiplier() == Approx(0.501));
+  CHECK(s.ac->pid.penalty == doctest::Approx(0.501));
+  CHECK(s.ac->multiplier() == doctest::Approx(0.501));
   // The augmented Lagrangian ignores episodes.
   Setup a;
   const double lam = a.ac->lagrangian.lambda;
