@@ -176,7 +176,7 @@ TEST_CASE("PID Lagrangian: two episodes by hand") {
   CHECK(pz.update(0.0) == 0.0);
 }
 
-TEST_CASE("PID Lagrangian: the actor's penalty prices g at the current penalty; only episodes move it") {
+TEST_CASE("PID Lagrangian: the actor's penalty prices g at the current penalty, only episodes move it") {
   pig::agent::PidLagrangian::Config c;
   c.cost_limit = 25.0;  // defaults: kp 0, ki 0.1, kd 0, I_0 0.001
   pig::agent::PidLagrangian pid(c);

@@ -135,7 +135,7 @@ TEST_CASE("actor-critic: update leaves the world model alone, moves λ, allocate
   for (std::size_t i = 0; i < before.size(); ++i) REQUIRE(s.wp.buffer.data()[i] == before[i]);
 }
 
-TEST_CASE("actor-critic: under the PID Lagrangian the actor pays the current price; updates keep it, episodes move it") {
+TEST_CASE("actor-critic: under the PID Lagrangian the actor pays the current price, updates keep it, episodes move it") {
   Setup s(pig::agent::Constraint::Pid);
   s.ac->pid.penalty = 0.7;  // as after some episodes
   const auto m0 = s.ac->loss_and_grads(s.wp.set, s.rng);

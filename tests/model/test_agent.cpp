@@ -91,7 +91,7 @@ TEST_CASE("agent: checkpoint and resume continue bit-identically") {
   std::remove(path.c_str());
 }
 
-TEST_CASE("policy: is_first resets the state; steps allocate nothing; actions are clipped") {
+TEST_CASE("policy: is_first resets the state, steps allocate nothing, actions are clipped") {
   Agent agent({}, 11);
   const float obs[6] = {0.5f, 0.5f, -0.5f, 2.0f, 0.0f, 1.0f};
   float a1[2], a2[2], a3[2];

@@ -39,7 +39,7 @@ void check_all(Buf& params, const std::vector<double>& grads, LossFn&& loss, con
 
 }  // namespace
 
-TEST_CASE("distill world model: loss gradient matches central differences; the heads train only the teacher's model") {
+TEST_CASE("distill world model: loss gradient matches central differences, the heads train only the teacher's model") {
   Setup s;
   auto& w = s.ww->set;
   w.frozen = true;
@@ -102,7 +102,7 @@ using Agent = pig::agent::Distill<pig::model::Tiny, Vec5, kPriv>;
 using Batch = pig::train::ReplayBatch<pig::test::PrivSpec, pig::model::Tiny::batch, pig::model::Tiny::seq>;
 }  // namespace
 
-TEST_CASE("distill agent: a few updates, every loss term finite; the student ignores i, the teacher reads it") {
+TEST_CASE("distill agent: a few updates, every loss term finite, the student ignores i, the teacher reads it") {
   auto make = [] {
     auto a = std::make_unique<Agent>(pig::agent::SafeDreamerConfig{}, 6);
     Batch b;

@@ -163,7 +163,7 @@ TEST_CASE("pigdreamer agent: the acting policy ignores every privileged part") {
   CHECK(run() == before);
 }
 
-TEST_CASE("controller: export and reload give the training-time policy's actions; bad files are refused") {
+TEST_CASE("controller: export and reload give the training-time policy's actions, bad files are refused") {
   const std::string dir = PIG_TEST_DATA_DIR;
   const std::string path = dir + "/policy.bin";
   Pig agent({}, 8);

@@ -169,7 +169,7 @@ TEST_CASE("scaffolder agent: a few updates, every loss term finite, both actors 
   CHECK(std::vector<float>(xb.data(), xb.data() + xb.size()) != x0);
 }
 
-TEST_CASE("scaffolder agent: collection alternates episodes between the actors; only the explorer reads i") {
+TEST_CASE("scaffolder agent: collection alternates episodes between the actors, only the explorer reads i") {
   // Two identical agents collect the same episodes with different privileged
   // vectors and the same random draws: their actions differ exactly in the
   // episodes the exploration actor collects.

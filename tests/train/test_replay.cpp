@@ -79,7 +79,7 @@ TEST_CASE("replay: windows only over written slots, before and after wrap") {
   check_windows<2, 37>(r, rng, 63, 99);
 }
 
-TEST_CASE("replay: is_first inside a window is kept; every window starts with is_first") {
+TEST_CASE("replay: is_first inside a window is kept, every window starts with is_first") {
   Replay r(50);
   for (int k = 0; k < 50; ++k) add_step(r, k, k == 20);
   pig::Rng rng(1);
@@ -130,7 +130,7 @@ TEST_CASE("replay: rejects non-finite input by name") {
   CHECK(r.size() == 0);
 }
 
-TEST_CASE("replay: write/read round trip; mismatch and truncation leave it untouched") {
+TEST_CASE("replay: write/read round trip, mismatch and truncation leave it untouched") {
   Replay a(16);
   for (int k = 0; k < 21; ++k) add_step(a, k);
   std::stringstream ss;
