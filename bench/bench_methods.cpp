@@ -36,6 +36,8 @@
 namespace {
 
 using namespace pig::bench::flops;
+using Cfg = pig::model::Small;
+using F = Flops<Cfg>;
 using pig::model::ImageCodec;
 using SD = pig::model::WorldModel<Cfg, ImageCodec>;
 template <class V>
@@ -130,26 +132,27 @@ void ac_train(benchmark::State& state, double flops) {
   r.ac_warm = true;
 }
 
-void BM_WM_SD(benchmark::State& s) { wm_train<SD>(s, privileged_wm_flops(false, false, false)); }
-void BM_WM_PIG(benchmark::State& s) { wm_train<PIG>(s, privileged_wm_flops(true, true, true)); }
-void BM_WM_NoRep(benchmark::State& s) { wm_train<NoRep>(s, privileged_wm_flops(true, false, true)); }
-void BM_WM_Informed(benchmark::State& s) { wm_train<Informed>(s, privileged_wm_flops(false, false, true)); }
+void BM_WM_SD(benchmark::State& s) { wm_train<SD>(s, F::privileged_wm_flops(false, false, false)); }
+void BM_WM_PIG(benchmark::State& s) { wm_train<PIG>(s, F::privileged_wm_flops(true, true, true)); }
+void BM_WM_NoRep(benchmark::State& s) { wm_train<NoRep>(s, F::privileged_wm_flops(true, false, true)); }
+void BM_WM_Informed(benchmark::State& s) { wm_train<Informed>(s, F::privileged_wm_flops(false, false, true)); }
 BENCHMARK(BM_WM_SD)->Name("BM_WorldModelTrain/Small/safedreamer")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WM_PIG)->Name("BM_WorldModelTrain/Small/pigdreamer")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WM_NoRep)->Name("BM_WorldModelTrain/Small/pig_norep")->Unit(benchmark::kMillisecond);
-void BM_WM_Scaff(benchmark::State& s) { wm_train<Scaff>(s, privileged_wm_flops(true, false, true, true)); }
+void BM_WM_Scaff(benchmark::State& s) { wm_train<Scaff>(s, F::privileged_wm_flops(true, false, true, true)); }
 BENCHMARK(BM_WM_Informed)->Name("BM_WorldModelTrain/Small/informed_dreamer")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WM_Scaff)->Name("BM_WorldModelTrain/Small/scaffolder")->Unit(benchmark::kMillisecond);
 
-void BM_AC_SD(benchmark::State& s) { ac_train<SD>(s, imagination_ac_flops(kF, 1)); }
-void BM_AC_PIG(benchmark::State& s) { ac_train<PIG>(s, imagination_ac_flops(2 * kF, 2)); }
-void BM_AC_NoRep(benchmark::State& s) { ac_train<NoRep>(s, imagination_ac_flops(2 * kF, 2)); }
-void BM_AC_Informed(benchmark::State& s) { ac_train<Informed>(s, imagination_ac_flops(kF, 1)); }
+void BM_AC_SD(benchmark::State& s) { ac_train<SD>(s, F::imagination_ac_flops(F::kF, 1)); }
+void BM_AC_PIG(benchmark::State& s) { ac_train<PIG>(s, F::imagination_ac_flops(2 * F::kF, 2)); }
+void BM_AC_NoRep(benchmark::State& s) { ac_train<NoRep>(s, F::imagination_ac_flops(2 * F::kF, 2)); }
+void BM_AC_Informed(benchmark::State& s) { ac_train<Informed>(s, F::imagination_ac_flops(F::kF, 1)); }
 BENCHMARK(BM_AC_SD)->Name("BM_ActorCriticTrain/Small/safedreamer")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_AC_PIG)->Name("BM_ActorCriticTrain/Small/pigdreamer")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_AC_NoRep)->Name("BM_ActorCriticTrain/Small/pig_norep")->Unit(benchmark::kMillisecond);
 void BM_AC_Scaff(benchmark::State& s) {
-  ac_train<Scaff>(s, imagination_ac_flops(2 * kF, 2, kF, nli_step_macs()) + imagination_ac_flops(kF, 1));
+  ac_train<Scaff>(s, F::imagination_ac_flops(2 * F::kF, 2, F::kF, F::nli_step_macs()) +
+                         F::imagination_ac_flops(F::kF, 1));
 }
 BENCHMARK(BM_AC_Informed)->Name("BM_ActorCriticTrain/Small/informed_dreamer")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_AC_Scaff)->Name("BM_ActorCriticTrain/Small/scaffolder")->Unit(benchmark::kMillisecond);
@@ -178,7 +181,7 @@ struct ControllerRig {
 void BM_ControllerStep_Small(benchmark::State& state) {
   static const auto r = std::make_unique<ControllerRig>();
   pig::bench::run(
-      state, policy_flops(encoder_macs().total, embed_size()),
+      state, F::policy_flops(F::encoder_macs().total, F::embed_size()),
       [&] {
         if (r->t++ % 250 == 0) r->ctl->reset();  // an episode of 250 agent steps
         benchmark::DoNotOptimize(r->ctl->step(r->frame.get()));

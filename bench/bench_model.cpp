@@ -9,6 +9,8 @@
 //                                    one pixel world-model forward for the starts.
 //   BM_PolicyStep/Small[Lidar]       one batch-1 Policy::act (encoder, RSSM
 //                                    posterior, actor, sampled action).
+//   BM_*/Paper                       the same three at the Paper preset (pixels;
+//                                    imagination from all B·T = 1024 starts).
 //
 // Targets (issue 4; libtorch on 2 cores: 4.0 s per WM update, 950 us per policy
 // step): <= 0.8 s per pixel world-model update, <= 120 us per policy step.
@@ -47,11 +49,17 @@
 namespace {
 
 using namespace pig::bench::flops;
-template <class C, int F>
-using LidarCodec = pig::model::VectorCodec<C, kLidar, F>;
-using PixelWM = pig::model::WorldModel<Cfg, pig::model::ImageCodec>;
+using Cfg = pig::model::Small;
+using Paper = pig::model::Paper;
+template <class C, int Feat>
+using LidarCodec = pig::model::VectorCodec<C, kLidar, Feat>;
+template <class P>
+using PixelWMOf = pig::model::WorldModel<P, pig::model::ImageCodec>;
+template <class P>
+using PixelSpecOf = pig::train::ReplaySpec<P::image * P::image * P::channels, 0, 0, P::action>;
+using PixelWM = PixelWMOf<Cfg>;
 using LidarWM = pig::model::WorldModel<Cfg, LidarCodec>;
-using PixelSpec = pig::train::ReplaySpec<Cfg::image * Cfg::image * Cfg::channels, 0, 0, Cfg::action>;
+using PixelSpec = PixelSpecOf<Cfg>;
 using LidarSpec = pig::train::ReplaySpec<0, kLidar, 0, Cfg::action>;
 
 // ---- Rigs, built once per process. ----
@@ -114,50 +122,75 @@ void wm_train(benchmark::State& state, double flops) {
       rig.warmup());
 }
 
-void BM_WorldModelTrain_Small(benchmark::State& state) { wm_train<PixelWM, PixelSpec>(state, pixel_wm_flops()); }
+void BM_WorldModelTrain_Small(benchmark::State& state) {
+  wm_train<PixelWM, PixelSpec>(state, Flops<Cfg>::pixel_wm_flops());
+}
 BENCHMARK(BM_WorldModelTrain_Small)->Name("BM_WorldModelTrain/Small")->Unit(benchmark::kMillisecond);
 
 void BM_WorldModelTrain_SmallLidar(benchmark::State& state) {
-  wm_train<LidarWM, LidarSpec>(state, lidar_wm_flops());
+  wm_train<LidarWM, LidarSpec>(state, Flops<Cfg>::lidar_wm_flops());
 }
 BENCHMARK(BM_WorldModelTrain_SmallLidar)->Name("BM_WorldModelTrain/SmallLidar")->Unit(benchmark::kMillisecond);
 
-using AC = pig::agent::ActorCritic<Cfg, PixelWM>;
+// The paper's shape (model/config.hpp Paper, algo.md §8): the proof that it
+// builds and runs allocation-free, and what one update costs on one CPU thread.
+// Several GB of activations; one iteration is tens of seconds.
+void BM_WorldModelTrain_Paper(benchmark::State& state) {
+  wm_train<PixelWMOf<Paper>, PixelSpecOf<Paper>>(state, Flops<Paper>::pixel_wm_flops());
+}
+BENCHMARK(BM_WorldModelTrain_Paper)
+    ->Name("BM_WorldModelTrain/Paper")
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(2);
 
+/// Imagination, actor and both critics of preset P on the posteriors of one
+/// pixel world-model forward.
+template <class P>
 struct AcRig {
-  WmRig<PixelWM, PixelSpec>& wm = wm_rig<PixelWM, PixelSpec>();
+  using WM = PixelWMOf<P>;
+  using AC = pig::agent::ActorCritic<P, WM>;
+  WmRig<WM, PixelSpecOf<P>>& wm = wm_rig<WM, PixelSpecOf<P>>();
   pig::Rng rng{9};
   std::unique_ptr<AC> ac;
   bool warm = false;
   AcRig() {
-    PixelWM::loss(wm.p.set, wm.cfg, wm.rng, wm.w->set);  // posteriors of the batch: the starts
+    WM::loss(wm.p.set, wm.cfg, wm.rng, wm.w->set);  // posteriors of the batch: the starts
     ac = std::make_unique<AC>(pig::agent::ActorCriticConfig{}, rng);
   }
 };
 
-void BM_ActorCriticTrain_Small(benchmark::State& state) {
-  static const auto rig = std::make_unique<AcRig>();
+template <class P>
+void ac_train(benchmark::State& state, int warmup) {
+  static const auto rig = std::make_unique<AcRig<P>>();
   pig::bench::run(
-      state, ac_flops(),
+      state, Flops<P>::ac_flops(),
       [&] {
         const auto m = rig->ac->update(rig->wm.p.set, rig->wm.w->set, rig->rng);
         benchmark::DoNotOptimize(m.actor_loss);
       },
-      rig->warm ? 0 : 2);
+      rig->warm ? 0 : warmup);
   rig->warm = true;
 }
+
+void BM_ActorCriticTrain_Small(benchmark::State& state) { ac_train<Cfg>(state, 2); }
 BENCHMARK(BM_ActorCriticTrain_Small)->Name("BM_ActorCriticTrain/Small")->Unit(benchmark::kMillisecond);
 
-template <class WM>
+void BM_ActorCriticTrain_Paper(benchmark::State& state) { ac_train<Paper>(state, 1); }
+BENCHMARK(BM_ActorCriticTrain_Paper)
+    ->Name("BM_ActorCriticTrain/Paper")
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(2);
+
+template <class P, class WM>
 struct PolicyRig {
   using S = typename WM::S;
-  using Actor = typename AC::Actor;
+  using Actor = typename pig::agent::ActorCritic<P, WM>::Actor;
   using Pol = pig::agent::Policy<WM, Actor, 1>;
   pig::Bound<typename WM::Params> wm;
   pig::Bound<typename Actor::Params> actor;
   Pol policy;
   pig::Rng rng{11};
-  float action[Cfg::action] = {};
+  float action[P::action] = {};
   int t = 0;
   PolicyRig() {
     WM::init(wm.set, rng);
@@ -172,20 +205,28 @@ struct PolicyRig {
   }
 };
 
-template <class WM>
+template <class P, class WM>
 void policy_step(benchmark::State& state, double flops) {
-  static const auto rig = std::make_unique<PolicyRig<WM>>();
+  static const auto rig = std::make_unique<PolicyRig<P, WM>>();
   pig::bench::run(state, flops, [&] { rig->step(); }, 10);
 }
 
 void BM_PolicyStep_Small(benchmark::State& state) {
-  policy_step<PixelWM>(state, policy_flops(encoder_macs().total, embed_size()));
+  using F = Flops<Cfg>;
+  policy_step<Cfg, PixelWM>(state, F::policy_flops(F::encoder_macs().total, F::embed_size()));
 }
 BENCHMARK(BM_PolicyStep_Small)->Name("BM_PolicyStep/Small")->Unit(benchmark::kMicrosecond);
 
 void BM_PolicyStep_SmallLidar(benchmark::State& state) {
-  policy_step<LidarWM>(state, policy_flops(lidar_enc().total, Cfg::vec_units));
+  using F = Flops<Cfg>;
+  policy_step<Cfg, LidarWM>(state, F::policy_flops(F::lidar_enc().total, Cfg::vec_units));
 }
 BENCHMARK(BM_PolicyStep_SmallLidar)->Name("BM_PolicyStep/SmallLidar")->Unit(benchmark::kMicrosecond);
+
+void BM_PolicyStep_Paper(benchmark::State& state) {
+  using F = Flops<Paper>;
+  policy_step<Paper, PixelWMOf<Paper>>(state, F::policy_flops(F::encoder_macs().total, F::embed_size()));
+}
+BENCHMARK(BM_PolicyStep_Paper)->Name("BM_PolicyStep/Paper")->Unit(benchmark::kMicrosecond);
 
 }  // namespace
