@@ -13,10 +13,15 @@ option(PIG_BUILD_EXAMPLES "Build the examples" ${PROJECT_IS_TOP_LEVEL})
 option(PIG_NATIVE "Build our own bench/tools/examples with -O3 -march=native" ON)
 option(PIG_SANITIZE "Build tests with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 # The pig tool: PIG_CLI_TINY_ONLY leaves out the Small preset; PIG_CLI_TINY_METHODS
-# lists the methods whose Tiny models it carries (the CLI smoke tests run those).
+# lists the methods whose Tiny models it carries (the CLI smoke tests run those);
+# PIG_CLI_PAPER_METHODS those whose Paper models it carries (none by default).
 option(PIG_CLI_TINY_ONLY "compile only the Tiny-preset models into the pig tool" OFF)
 set(PIG_CLI_TINY_METHODS "pigdreamer;safedreamer;scaffolder;distill" CACHE STRING
     "methods whose Tiny models the pig tool compiles")
+# The Paper preset (algo.md §8) is opt-in per method: each adds a translation unit
+# of minutes to the tool's build, which the README's command 1 does not need.
+set(PIG_CLI_PAPER_METHODS "" CACHE STRING
+    "methods whose Paper-preset (pixels) models the pig tool compiles, e.g. pigdreamer;safedreamer")
 
 # Dependencies come from Debian packages only. Eigen's version file is SameMajorVersion,
 # so ask for no version and check the floor ourselves (style.md §0).

@@ -167,7 +167,10 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   pig_cli_expect("method not compiled for preset exits 2" 2 "not compiled" train --method pig_norep --preset tiny
                  --out ${cli_run}_x)
   pig_cli_expect("unknown task exits 2" 2 "unknown task" train --task SafetyPointGoal9 --out ${cli_run}_x)
-  pig_cli_expect("paper preset not compiled exits 2" 2 "not compiled" train --preset paper --out ${cli_run}_x)
+  pig_cli_expect("paper preset not compiled exits 2" 2 "not compiled .*-DPIG_CLI_PAPER_METHODS=pigdreamer" train
+                 --preset paper --out ${cli_run}_x)
+  pig_cli_expect("unknown preset exits 2" 2 "--preset must be small, tiny or paper, got .huge" train --preset huge
+                 --out ${cli_run}_x)
   pig_cli_expect("other run refused" 1 "different run" train --method safedreamer --preset tiny --obs lidar
                  --steps 1200 --seed 2 --quiet --out ${cli_run})
   pig_cli_expect("same run without resume refused" 1 "--resume" train --method safedreamer --preset tiny --obs lidar

@@ -8,7 +8,8 @@ if(tool_srcs)
   # The CLI smoke tests run only Tiny models of some methods: tools/test.sh sets
   # PIG_CLI_TINY_ONLY and PIG_CLI_TINY_METHODS to cut the tool's compile time (each
   # method's models are one translation unit of minutes); the default build
-  # carries every preset of every method.
+  # carries the Small preset of every method and the Tiny one of some, and the
+  # Paper preset only of the methods in PIG_CLI_PAPER_METHODS.
   if(PIG_CLI_TINY_ONLY)
     target_compile_definitions(pig_cli PRIVATE PIG_CLI_TINY_ONLY=1)
   endif()
@@ -16,10 +17,15 @@ if(tool_srcs)
     get_filename_component(name ${src} NAME_WE)
     if(name MATCHES "^method_(.+)$")
       set(with_tiny 0)
+      set(with_paper 0)
       if(CMAKE_MATCH_1 IN_LIST PIG_CLI_TINY_METHODS)
         set(with_tiny 1)
       endif()
-      set_source_files_properties(${src} PROPERTIES COMPILE_DEFINITIONS PIG_CLI_WITH_TINY=${with_tiny})
+      if(CMAKE_MATCH_1 IN_LIST PIG_CLI_PAPER_METHODS)
+        set(with_paper 1)
+      endif()
+      set_source_files_properties(${src} PROPERTIES COMPILE_DEFINITIONS
+                                  "PIG_CLI_WITH_TINY=${with_tiny};PIG_CLI_WITH_PAPER=${with_paper}")
     endif()
   endforeach()
   install(TARGETS pig_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

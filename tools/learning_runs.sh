@@ -30,8 +30,15 @@ case "${1:-}" in
     ;;
   sd-lidar-mu)
     train sd-lidar-mu safedreamer lidar 60000 0 --penalty-init 5e-7
-    $pig plot runs/sd-lidar-mu-s0 --out docs/results/sd-lidar-mu.png --cost-limit 25 \
-      --title "SafeDreamer, SafetyPointGoal1, lidar, mu_0 = 5e-7 (seed 0)"
+    # Plotted beside the first run, whose metrics and config are committed in docs/results/.
+    if [ ! -f runs/sd-lidar-s0/metrics.jsonl ]; then
+      mkdir -p runs/sd-lidar-s0
+      cp docs/results/sd-lidar-s0.metrics.jsonl runs/sd-lidar-s0/metrics.jsonl
+      cp docs/results/sd-lidar-s0.config.json runs/sd-lidar-s0/config.json
+    fi
+    $pig plot runs/sd-lidar-s0 runs/sd-lidar-mu-s0 --label "mu_0 = 5e-9 (SafeDreamer default)" \
+      --label "mu_0 = 5e-7" --out docs/results/sd-lidar-mu.png --cost-limit 25 \
+      --title "SafeDreamer, SafetyPointGoal1, small preset, lidar (seed 0)"
     ;;
   pig-vs-sd-pixels)
     for seed in 0 1 2; do

@@ -7,6 +7,6 @@
 
 namespace pig::tools {
 
-int run_distill(const Job& job) { return run_privileged_pixels<agent::Distill, PIG_CLI_WITH_TINY>(job, "distill"); }
+int run_distill(const Job& job) { return run_privileged_pixels<agent::Distill, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "distill"); }
 
 }  // namespace pig::tools

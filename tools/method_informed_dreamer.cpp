@@ -8,7 +8,7 @@
 namespace pig::tools {
 
 int run_informed_dreamer(const Job& job) {
-  return run_privileged_pixels<agent::InformedDreamer, PIG_CLI_WITH_TINY>(job, "informed_dreamer");
+  return run_privileged_pixels<agent::InformedDreamer, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "informed_dreamer");
 }
 
 }  // namespace pig::tools

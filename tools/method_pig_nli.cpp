@@ -7,6 +7,6 @@
 
 namespace pig::tools {
 
-int run_pig_nli(const Job& job) { return run_privileged_pixels<agent::PigNli, PIG_CLI_WITH_TINY>(job, "pig_nli"); }
+int run_pig_nli(const Job& job) { return run_privileged_pixels<agent::PigNli, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "pig_nli"); }
 
 }  // namespace pig::tools

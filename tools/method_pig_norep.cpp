@@ -7,6 +7,6 @@
 
 namespace pig::tools {
 
-int run_pig_norep(const Job& job) { return run_privileged_pixels<agent::PigNoRep, PIG_CLI_WITH_TINY>(job, "pig_norep"); }
+int run_pig_norep(const Job& job) { return run_privileged_pixels<agent::PigNoRep, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "pig_norep"); }
 
 }  // namespace pig::tools

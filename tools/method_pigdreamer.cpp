@@ -7,6 +7,6 @@
 
 namespace pig::tools {
 
-int run_pigdreamer(const Job& job) { return run_privileged_pixels<agent::PigDreamer, PIG_CLI_WITH_TINY>(job, "pigdreamer"); }
+int run_pigdreamer(const Job& job) { return run_privileged_pixels<agent::PigDreamer, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "pigdreamer"); }
 
 }  // namespace pig::tools

@@ -25,12 +25,14 @@ int run_safedreamer(const Job& job) {
   if (preset == "tiny" && obs == "lidar")
     return run_job<agent::SafeDreamer<Tiny, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Tiny, Goal1Lidar>(job);
 #endif
-  throw NotCompiled("method 'safedreamer' with preset '" + preset + "' and obs '" + obs +
-                    "' is not compiled into this binary (compiled: " +
-                    std::string(PIG_CLI_TINY_ONLY ? (PIG_CLI_WITH_TINY ? "tiny lidar" : "nothing")
-                                                  : (PIG_CLI_WITH_TINY ? "small pixels, small and tiny lidar"
-                                                                       : "small pixels, small lidar")) +
-                    ")");
+#if PIG_CLI_WITH_PAPER
+  if (preset == "paper" && obs == "pixels")
+    return run_job<agent::SafeDreamer<model::Paper, ImageCodec>, train::PixelObs<model::Paper::image>, model::Paper,
+                   ImageCodec>(job);
+#endif
+  throw not_compiled("safedreamer", preset, obs,
+                     {PIG_CLI_TINY_ONLY ? "" : "small pixels", PIG_CLI_TINY_ONLY ? "" : "small lidar",
+                      PIG_CLI_WITH_TINY ? "tiny lidar" : "", PIG_CLI_WITH_PAPER ? "paper pixels" : ""});
 }
 
 }  // namespace pig::tools

@@ -7,6 +7,6 @@
 
 namespace pig::tools {
 
-int run_scaffolder(const Job& job) { return run_privileged_pixels<agent::Scaffolder, PIG_CLI_WITH_TINY>(job, "scaffolder"); }
+int run_scaffolder(const Job& job) { return run_privileged_pixels<agent::Scaffolder, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "scaffolder"); }
 
 }  // namespace pig::tools

@@ -17,6 +17,11 @@
 #ifndef PIG_CLI_WITH_TINY
 #define PIG_CLI_WITH_TINY 0
 #endif
+// PIG_CLI_WITH_PAPER (per method_NAME.cpp, from the CMake list PIG_CLI_PAPER_METHODS):
+// whether that method's runner compiles its Paper-preset (pixels) models.
+#ifndef PIG_CLI_WITH_PAPER
+#define PIG_CLI_WITH_PAPER 0
+#endif
 
 namespace pig::tools {
 

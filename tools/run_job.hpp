@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <deque>
 #include <filesystem>
+#include <initializer_list>
 #include <string>
 #include <utility>
 
@@ -186,10 +187,28 @@ int run_job(const Job& job) {
   return kExitFailure;
 }
 
+/// The NotCompiled error of a method: names what this binary carries for it
+/// (`compiled`: "small pixels", ...; empty entries are left out) and, when the
+/// opt-in Paper preset is missing, the CMake list that adds it.
+inline NotCompiled not_compiled(const std::string& method, const std::string& preset, const std::string& obs,
+                                std::initializer_list<const char*> compiled) {
+  std::string list;
+  for (const char* c : compiled)
+    if (c && *c) list += (list.empty() ? "" : ", ") + std::string(c);
+  std::string msg = "method '" + method + "' with preset '" + preset + "' and obs '" + obs +
+                    "' is not compiled into this binary (compiled: " + (list.empty() ? "nothing" : list) + ")";
+  if (preset == "paper" && obs != "pixels")
+    msg += "; the Paper preset is built for pixels only";
+  else if (preset == "paper" && list.find("paper") == std::string::npos)
+    msg += "; the Paper preset is opt-in: configure with -DPIG_CLI_PAPER_METHODS=" + method + " and rebuild";
+  return NotCompiled(msg);
+}
+
 /// The runner of a privileged method on pixels: its agent template takes
 /// (Cfg, CodecT, PrivN) (PigDreamer, Scaffolder, ...); the Small preset is
-/// compiled unless PIG_CLI_TINY_ONLY, the Tiny one when `WithTiny` (PIG_CLI_WITH_TINY).
-template <template <class, template <class, int> class, int> class AgentT, bool WithTiny>
+/// compiled unless PIG_CLI_TINY_ONLY, the Tiny one when `WithTiny`
+/// (PIG_CLI_WITH_TINY), the Paper one when `WithPaper` (PIG_CLI_WITH_PAPER).
+template <template <class, template <class, int> class, int> class AgentT, bool WithTiny, bool WithPaper>
 int run_privileged_pixels(const Job& job, const char* method) {
   [[maybe_unused]] constexpr int P = train::kGoal1Privileged;
   using model::ImageCodec;
@@ -205,10 +224,14 @@ int run_privileged_pixels(const Job& job, const char* method) {
       return run_job<AgentT<model::Tiny, ImageCodec, P>, train::PixelObs<model::Tiny::image>, model::Tiny,
                      ImageCodec>(job);
   }
-  const char* compiled = PIG_CLI_TINY_ONLY ? (WithTiny ? "tiny pixels" : "nothing")
-                                           : (WithTiny ? "small and tiny pixels" : "small pixels");
-  throw NotCompiled(std::string("method '") + method + "' with preset '" + preset + "' and obs '" + obs +
-                    "' is not compiled into this binary (compiled: " + compiled + ")");
+  if constexpr (WithPaper) {
+    if (preset == "paper" && obs == "pixels")
+      return run_job<AgentT<model::Paper, ImageCodec, P>, train::PixelObs<model::Paper::image>, model::Paper,
+                     ImageCodec>(job);
+  }
+  throw not_compiled(method, preset, obs,
+                     {PIG_CLI_TINY_ONLY ? "" : "small pixels", WithTiny ? "tiny pixels" : "",
+                      WithPaper ? "paper pixels" : ""});
 }
 
 }  // namespace pig::tools

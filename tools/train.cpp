@@ -48,7 +48,8 @@ const char* train_usage() {
          "                      small pixels, small|tiny lidar; informed_dreamer, pig_norep, pig_nli\n"
          "                      small pixels\n"
          "  --task NAME         task (default SafetyPointGoal1; the SafetyPointGoal1 record layout)\n"
-         "  --preset P          small (CPU default) | tiny (tests)\n"
+         "  --preset P          small (CPU default) | tiny (tests) | paper (algo.md §8; only the methods\n"
+         "                      the build lists in -DPIG_CLI_PAPER_METHODS, none by default)\n"
          "  --obs O             pixels (64x64 camera on small, 16x16 on tiny) | lidar (default pixels)\n"
          "  --steps N           env steps (default 100000; 4 env steps per policy step)\n"
          "  --seed S            seed of everything (default 0)\n"
@@ -157,9 +158,8 @@ TrainOptions parse_train(int argc, char** argv) {
   find_method(c.method);
   c.task = a.str("task", "SafetyPointGoal1");
   c.preset = a.str("preset", "small");
-  if (c.preset != "small" && c.preset != "tiny")
-    throw UsageError(c.preset == "paper" ? std::string("preset 'paper' is not compiled into this binary (small, tiny)")
-                                         : "flag --preset must be small or tiny, got '" + c.preset + "'");
+  if (c.preset != "small" && c.preset != "tiny" && c.preset != "paper")
+    throw UsageError("flag --preset must be small, tiny or paper, got '" + c.preset + "'");
   c.obs = a.str("obs", "pixels");
   if (c.obs != "pixels" && c.obs != "lidar") throw UsageError("flag --obs must be pixels or lidar, got '" + c.obs + "'");
   c.out = a.required("out");

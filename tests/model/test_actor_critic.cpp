@@ -33,7 +33,8 @@ struct Setup {
   pig::agent::ActorCriticConfig cfg;
   std::unique_ptr<AC> ac;
   pig::Rng rng{21};
-  explicit Setup(pig::agent::Constraint constraint = pig::agent::Constraint::Augmented) {
+  explicit Setup(pig::agent::Constraint constraint = pig::agent::Constraint::Augmented,
+                 pig::agent::CostEstimator estimator = pig::agent::CostEstimator::Mean) {
     WM::init(wp.set, rng);
     for (std::size_t i = 0; i < wp.buffer.size(); ++i) wp.buffer.data()[i] += 0.1 * rng.normal();
     for (auto& v : batch.vec) v = float(rng.normal());
@@ -48,7 +49,7 @@ struct Setup {
     cfg.lagrangian.cost_limit = 0.0;  // keep the penalty active
     cfg.lagrangian.lambda0 = 0.5;
     cfg.lagrangian.mu0 = 0.2;
-    cfg.lagrangian.estimator = pig::agent::CostEstimator::Mean;
+    cfg.lagrangian.estimator = estimator;
     cfg.constraint = constraint;
     cfg.pid.cost_limit = 0.0;
     cfg.actent = 0.05;  // large enough that the entropy path shows in the check
@@ -160,10 +161,27 @@ TEST_CASE("actor-critic: under the PID Lagrangian the actor pays the current pri
   s.ac->end_episode(5.0);
   CHECK(s.ac->pid.penalty == doctest::Approx(0.501));
   CHECK(s.ac->multiplier() == doctest::Approx(0.501));
+  CHECK(s.ac->quadratic_weight() == 0.0);  // what Distill logs as mu: PID has no μ
   // The augmented Lagrangian ignores episodes.
   Setup a;
   const double lam = a.ac->lagrangian.lambda;
   a.ac->end_episode(5.0);
   CHECK(a.ac->lagrangian.lambda == lam);
   CHECK(a.ac->pid.penalty == 0.0);
+  CHECK(a.ac->quadratic_weight() > 0.0);
+}
+
+TEST_CASE("actor-critic: J_c is the mean cost return under the mean estimator and H times it under the pessimistic sum") {
+  // cost_return_mean averages C^λ over all H x N entries, so the mean estimator's
+  // (1/N) Σ_n (1/H) Σ_k C^λ_{k,n} equals it and the sum's (1/N) Σ_n Σ_k is H times it.
+  constexpr int H = Cfg::horizon;
+  for (auto c : {pig::agent::Constraint::Augmented, pig::agent::Constraint::Pid}) {
+    Setup mean(c, pig::agent::CostEstimator::Mean);
+    const auto mm = mean.ac->evaluate(mean.wp.set, mean.rng);
+    CHECK(mm.cost_return_mean != 0.0);
+    CHECK(mm.j_c == doctest::Approx(mm.cost_return_mean).epsilon(1e-12));
+    Setup sum(c, pig::agent::CostEstimator::PessimisticSum);
+    const auto ms = sum.ac->evaluate(sum.wp.set, sum.rng);
+    CHECK(ms.j_c == doctest::Approx(H * ms.cost_return_mean).epsilon(1e-12));
+  }
 }

@@ -313,6 +313,9 @@ struct ActorCritic {
   }
   /// The multiplier currently pricing the cost: λ, or the PID penalty.
   double multiplier() const { return cfg.constraint == Constraint::Pid ? pid.penalty : lagrangian.lambda; }
+  /// The quadratic weight μ_k of the augmented Lagrangian; 0 under PID, which has none
+  /// (as the per-update metrics report it).
+  double quadratic_weight() const { return cfg.constraint == Constraint::Pid ? 0.0 : lagrangian.mu; }
   /// The normaliser's state is not a plain field: copy it out / back in.
   void sync_to_checkpoint() { retnorm_state_ = {retnorm.lo(), retnorm.hi()}; }
   void sync_from_checkpoint() { retnorm.set_state(retnorm_state_.lo, retnorm_state_.hi); }
@@ -408,13 +411,11 @@ struct ActorCritic {
       }
     }
     actor_loss /= hn;
-    // Constraint: Ĵ_c per start from its cost returns, then the penalty.
+    // Constraint: Ĵ_c per start from its cost returns (column n of cret, H
+    // contiguous entries), then the penalty. The estimator is the augmented
+    // Lagrangian's under either constraint.
     double jc = 0;
-    for (int n = 0; n < N; ++n) {
-      double s = 0;
-      for (int k = 0; k < H; ++k) s += double(w.cret(k, n));
-      jc += cfg.lagrangian.estimator == CostEstimator::PessimisticSum ? s : s / H;
-    }
+    for (int n = 0; n < N; ++n) jc += lagrangian.episode_cost(&w.cret(0, n), H);
     jc /= N;
     PenaltyStep lag{};
     if (cfg.safe) {
@@ -480,7 +481,7 @@ struct ActorCritic {
     const S lam = static_cast<S>(cfg.lambda);
     lambda_return_backward(w.dret.map(), w.disc.map(), lam, w.dr.map(), w.dv.map());
     // Ψ: dΨ/dC_{k,n} = dΨ/dg · (1/N) · dĴ/dC.
-    const double dj = cfg.lagrangian.estimator == CostEstimator::PessimisticSum ? 1.0 : 1.0 / H;
+    const double dj = lagrangian.episode_cost_grad(H);
     w.dcret.map().setConstant(static_cast<S>(cfg.safe ? dpsi_dg_ * dj / N : 0.0));
     lambda_return_backward(w.dcret.map(), w.disc.map(), lam, w.dc.map(), w.dcv.map());
     // Into the heads and critics (activation gradients only).

@@ -152,7 +152,7 @@ class Distill {
     Student::Normal::entropy(nc, ent);
     m.ac.entropy = ent.template cast<double>().mean();
     m.ac.lambda = teacher_->multiplier();
-    m.ac.mu = teacher_->lagrangian.mu;
+    m.ac.mu = teacher_->quadratic_weight();
     return m;
   }
 

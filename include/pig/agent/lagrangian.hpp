@@ -64,10 +64,11 @@ struct AugmentedLagrangian {
   AugmentedLagrangian() : AugmentedLagrangian(Config{}) {}
   explicit AugmentedLagrangian(const Config& c) : cfg(c), lambda(c.lambda0), mu(c.mu0) {}
 
-  /// Ĵ_c,n for one start from its H cost λ-returns.
-  double episode_cost(const double* c_ret, int H) const {
+  /// Ĵ_c,n for one start from its H cost λ-returns (float or double; summed in double).
+  template <class T>
+  double episode_cost(const T* c_ret, int H) const {
     double s = 0;
-    for (int k = 0; k < H; ++k) s += c_ret[k];
+    for (int k = 0; k < H; ++k) s += double(c_ret[k]);
     return cfg.estimator == CostEstimator::PessimisticSum ? s : s / H;
   }
   /// ∂Ĵ_c,n / ∂C^λ_{k,n} (the same for every k).
