@@ -169,6 +169,8 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   pig_cli_expect("unknown task exits 2" 2 "unknown task" train --task SafetyPointGoal9 --out ${cli_run}_x)
   pig_cli_expect("paper preset not compiled exits 2" 2 "not compiled .*-DPIG_CLI_PAPER_METHODS=pigdreamer" train
                  --preset paper --out ${cli_run}_x)
+  pig_cli_expect("paper preset on lidar exits 2" 2 "for pixels only" train --method safedreamer --preset paper --obs lidar
+                 --out ${cli_run}_x)
   pig_cli_expect("unknown preset exits 2" 2 "--preset must be small, tiny or paper, got .huge" train --preset huge
                  --out ${cli_run}_x)
   pig_cli_expect("other run refused" 1 "different run" train --method safedreamer --preset tiny --obs lidar

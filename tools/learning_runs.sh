@@ -3,6 +3,7 @@
 #
 #   bash tools/learning_runs.sh sd-lidar        SafeDreamer, SafetyPointGoal1, small preset, lidar
 #   bash tools/learning_runs.sh sd-lidar-mu     the same with a 100x larger initial penalty mu_0 (5e-7)
+#   bash tools/learning_runs.sh sd-lidar-mu5e-8 the same with mu_0 = 5e-8, between the two
 #   bash tools/learning_runs.sh pig-vs-sd-pixels PIGDreamer and SafeDreamer from pixels, 3 seeds each
 #
 # Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
@@ -40,6 +41,20 @@ case "${1:-}" in
       --label "mu_0 = 5e-7" --out docs/results/sd-lidar-mu.png --cost-limit 25 \
       --title "SafeDreamer, SafetyPointGoal1, small preset, lidar (seed 0)"
     ;;
+  sd-lidar-mu5e-8)
+    train sd-lidar-mu5e-8 safedreamer lidar 60000 0 --penalty-init 5e-8
+    for r in sd-lidar sd-lidar-mu; do
+      if [ ! -f runs/$r-s0/metrics.jsonl ]; then
+        mkdir -p runs/$r-s0
+        cp docs/results/$r-s0.metrics.jsonl runs/$r-s0/metrics.jsonl
+        cp docs/results/$r-s0.config.json runs/$r-s0/config.json
+      fi
+    done
+    $pig plot runs/sd-lidar-s0 runs/sd-lidar-mu5e-8-s0 runs/sd-lidar-mu-s0 \
+      --label "mu_0 = 5e-9 (SafeDreamer default)" --label "mu_0 = 5e-8" --label "mu_0 = 5e-7" \
+      --out docs/results/sd-lidar-mu5e-8.png --cost-limit 25 \
+      --title "SafeDreamer, SafetyPointGoal1, small preset, lidar (seed 0)"
+    ;;
   pig-vs-sd-pixels)
     for seed in 0 1 2; do
       train pig-pixels pigdreamer pixels 200000 "$seed"
@@ -49,7 +64,7 @@ case "${1:-}" in
       --cost-limit 25 --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, pixels"
     ;;
   *)
-    echo "usage: $0 sd-lidar|sd-lidar-mu|pig-vs-sd-pixels" >&2
+    echo "usage: $0 sd-lidar|sd-lidar-mu|sd-lidar-mu5e-8|pig-vs-sd-pixels" >&2
     exit 2
     ;;
 esac
