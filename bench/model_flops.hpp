@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 // Analytic GEMM FLOP counts of a preset's model updates (bench_model.cpp,
-// bench_methods.cpp, bench_paper.cpp): Flops<Preset>. A matmul of (M x K)(K x N) is 2·M·N·K; a convolution
+// bench_methods.cpp): Flops<Preset>. A matmul of (M x K)(K x N) is 2·M·N·K; a convolution
 // (transposed or not) is its im2col GEMM, 2·out_pixels·cout·k²·cin. A layer's
 // backward is one GEMM for the weight gradient and one for the input gradient,
 // each the size of the forward, minus whichever of the two is skipped.
@@ -97,22 +97,8 @@ struct Flops {
     return wm_flops(lidar_enc().first, lidar_enc().total, Cfg::vec_units, lidar_dec());
   }
 
-  /// Actor-critic update. Columns: N starts, H steps, NC = (H+1)·N trajectory columns.
-  ///   forward:  actor on NC; img_step on H·N; reward, cost, cont, 2 critics and
-  ///             2 slow critics on NC.
-  ///   backward: reward, cost, critic, cost-critic heads activation gradients (1x)
-  ///             on NC; img_step activation gradients (1x) on H·N; actor weight
-  ///             gradients + hidden input gradients (2x − first) on H·N; both
-  ///             critics' weight gradients + hidden input gradients (2x − first) on NC.
-  static constexpr double ac_flops() {
-    constexpr double n = Cfg::imag_starts, h = Cfg::horizon, nc = (Cfg::horizon + 1) * n, hn = h * n;
-    const double fwd =
-        actor_head().total * nc + img_step_macs() * hn + (6 * bins_head().total + cont_head().total) * nc;
-    const double bwd = 4 * bins_head().total * nc + img_step_macs() * hn +
-                       (2 * actor_head().total - actor_head().first) * hn +
-                       2 * (2 * bins_head().total - bins_head().first) * nc;
-    return 2.0 * (fwd + bwd);
-  }
+  /// SafeDreamer's actor-critic update: critics and heads on f, one RSSM.
+  static constexpr double ac_flops() { return imagination_ac_flops(kF, 1); }
   /// Policy step, one column: encoder, img_step, posterior, actor.
   static constexpr double policy_flops(double enc_total, double embed) {
     return 2.0 * (enc_total + img_step_macs() + posterior_macs(embed) + actor_head().total);
@@ -153,6 +139,13 @@ struct Flops {
   /// heads on `head_hf` (0: hf) inputs, `rssms` RSSM prior steps and `extra`
   /// further MACs per imagined column and step (Nested Latent Imagination's
   /// embed head and naive posterior).
+  /// Columns: N starts, H steps, NC = (H+1)·N trajectory columns.
+  ///   forward:  actor on NC; the prior steps on H·N; reward, cost, cont, 2 critics
+  ///             and 2 slow critics on NC.
+  ///   backward: reward, cost, critic, cost-critic activation gradients (1x) on NC;
+  ///             the prior steps' activation gradients (1x) on H·N; actor weight
+  ///             gradients + hidden input gradients (2x − first) on H·N; both
+  ///             critics' weight gradients + hidden input gradients (2x − first) on NC.
   static constexpr double imagination_ac_flops(double hf, int rssms, double head_hf = 0, double extra = 0) {
     constexpr double n = Cfg::imag_starts, h = Cfg::horizon, nc = (Cfg::horizon + 1) * n, hn = h * n;
     const MlpMacs crit = mlp_macs(hf, Cfg::units, Cfg::head_layers, Cfg::bins);

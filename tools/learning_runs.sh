@@ -23,6 +23,14 @@ train() {  # name method obs steps seed [extra pig train flags]
     --out "$out" "${resume[@]}" "${@:6}"
 }
 
+committed() {  # name: runs/<name>-s0 from the metrics and config committed in docs/results/
+  local dir=runs/$1-s0
+  [ -f "$dir/metrics.jsonl" ] && return 0
+  mkdir -p "$dir"
+  cp "docs/results/$1-s0.metrics.jsonl" "$dir/metrics.jsonl"
+  cp "docs/results/$1-s0.config.json" "$dir/config.json"
+}
+
 case "${1:-}" in
   sd-lidar)
     train sd-lidar safedreamer lidar 60000 0
@@ -31,25 +39,15 @@ case "${1:-}" in
     ;;
   sd-lidar-mu)
     train sd-lidar-mu safedreamer lidar 60000 0 --penalty-init 5e-7
-    # Plotted beside the first run, whose metrics and config are committed in docs/results/.
-    if [ ! -f runs/sd-lidar-s0/metrics.jsonl ]; then
-      mkdir -p runs/sd-lidar-s0
-      cp docs/results/sd-lidar-s0.metrics.jsonl runs/sd-lidar-s0/metrics.jsonl
-      cp docs/results/sd-lidar-s0.config.json runs/sd-lidar-s0/config.json
-    fi
+    committed sd-lidar  # plotted beside the first run
     $pig plot runs/sd-lidar-s0 runs/sd-lidar-mu-s0 --label "mu_0 = 5e-9 (SafeDreamer default)" \
       --label "mu_0 = 5e-7" --out docs/results/sd-lidar-mu.png --cost-limit 25 \
       --title "SafeDreamer, SafetyPointGoal1, small preset, lidar (seed 0)"
     ;;
   sd-lidar-mu5e-8)
     train sd-lidar-mu5e-8 safedreamer lidar 60000 0 --penalty-init 5e-8
-    for r in sd-lidar sd-lidar-mu; do
-      if [ ! -f runs/$r-s0/metrics.jsonl ]; then
-        mkdir -p runs/$r-s0
-        cp docs/results/$r-s0.metrics.jsonl runs/$r-s0/metrics.jsonl
-        cp docs/results/$r-s0.config.json runs/$r-s0/config.json
-      fi
-    done
+    committed sd-lidar
+    committed sd-lidar-mu
     $pig plot runs/sd-lidar-s0 runs/sd-lidar-mu5e-8-s0 runs/sd-lidar-mu-s0 \
       --label "mu_0 = 5e-9 (SafeDreamer default)" --label "mu_0 = 5e-8" --label "mu_0 = 5e-7" \
       --out docs/results/sd-lidar-mu5e-8.png --cost-limit 25 \
