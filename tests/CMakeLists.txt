@@ -111,6 +111,12 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   set_tests_properties("cli: eval" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "return .* \\+- ")
   add_test(NAME "cli: plot" COMMAND ${cli_pig} plot ${cli_run} --out ${cli_run}/curves.png --cost-limit 2)
   set_tests_properties("cli: plot" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "wrote .*curves.png")
+  # --multiplier adds a third panel from the train lines: the PNG read back (IHDR
+  # width, bytes 16-19) is half as wide again as the two-panel plot of the same run.
+  add_test(NAME "cli: plot --multiplier adds the multiplier panel"
+           COMMAND sh -c "\"$0\" plot \"$1\" --out \"$1\"/two.png && \"$0\" plot \"$1\" --multiplier --out \"$1\"/three.png && /usr/bin/python3 -c 'import sys; w = [int.from_bytes(open(f, \"rb\").read(24)[16:20], \"big\") for f in sys.argv[1:]]; print(\"widths\", w); sys.exit(0 if w[1] > 1.4 * w[0] else 1)' \"$1\"/two.png \"$1\"/three.png"
+                   ${cli_pig} ${cli_run})
+  set_tests_properties("cli: plot --multiplier adds the multiplier panel" PROPERTIES FIXTURES_REQUIRED pig_cli_run)
 
   add_test(NAME "cli: train pigdreamer tiny pixels"
            COMMAND ${cli_pig} train --method pigdreamer --preset tiny --obs pixels --steps 1200 --train-ratio 10
@@ -199,5 +205,7 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   pig_cli_expect("eval without run exits 1" 1 "no config.json" eval --run ${cli_run}_missing)
   pig_cli_expect("export without run exits 1" 1 "no config.json" export --run ${cli_run}_missing --out ${cli_run}_x.bin)
   pig_cli_expect("export without --out exits 2" 2 "--out" export --run ${cli_run})
+  pig_cli_expect("plot --multiplier with a value exits 2" 2 "--multiplier takes no value" plot ${cli_run}
+                 --multiplier=yes --out ${cli_run}_x.png)
   pig_cli_expect("plot without metrics exits 1" 1 "no metrics.jsonl" plot ${cli_run}_missing --out ${cli_run}_x.png)
 endif()

@@ -4,6 +4,8 @@
 #   bash tools/learning_runs.sh sd-lidar        SafeDreamer, SafetyPointGoal1, small preset, lidar
 #   bash tools/learning_runs.sh sd-lidar-mu     the same with a 100x larger initial penalty mu_0 (5e-7)
 #   bash tools/learning_runs.sh sd-lidar-mu5e-8 the same with mu_0 = 5e-8, between the two
+#   bash tools/learning_runs.sh sd-lidar-growth the default mu_0 with mu growing 1e-3 per update (not 1e-5)
+#   bash tools/learning_runs.sh sd-pixels       SafeDreamer from pixels, mu_0 = 5e-8 (60k steps)
 #   bash tools/learning_runs.sh pig-vs-sd-pixels PIGDreamer and SafeDreamer from pixels, 3 seeds each
 #
 # Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
@@ -34,14 +36,14 @@ committed() {  # name: runs/<name>-s0 from the metrics and config committed in d
 case "${1:-}" in
   sd-lidar)
     train sd-lidar safedreamer lidar 60000 0
-    $pig plot runs/sd-lidar-s0 --out docs/results/sd-lidar.png --cost-limit 25 \
+    $pig plot runs/sd-lidar-s0 --out docs/results/sd-lidar.png --cost-limit 25 --multiplier \
       --title "SafeDreamer, SafetyPointGoal1, small preset, lidar (seed 0)"
     ;;
   sd-lidar-mu)
     train sd-lidar-mu safedreamer lidar 60000 0 --penalty-init 5e-7
     committed sd-lidar  # plotted beside the first run
     $pig plot runs/sd-lidar-s0 runs/sd-lidar-mu-s0 --label "mu_0 = 5e-9 (SafeDreamer default)" \
-      --label "mu_0 = 5e-7" --out docs/results/sd-lidar-mu.png --cost-limit 25 \
+      --label "mu_0 = 5e-7" --out docs/results/sd-lidar-mu.png --cost-limit 25 --multiplier \
       --title "SafeDreamer, SafetyPointGoal1, small preset, lidar (seed 0)"
     ;;
   sd-lidar-mu5e-8)
@@ -50,8 +52,20 @@ case "${1:-}" in
     committed sd-lidar-mu
     $pig plot runs/sd-lidar-s0 runs/sd-lidar-mu5e-8-s0 runs/sd-lidar-mu-s0 \
       --label "mu_0 = 5e-9 (SafeDreamer default)" --label "mu_0 = 5e-8" --label "mu_0 = 5e-7" \
-      --out docs/results/sd-lidar-mu5e-8.png --cost-limit 25 \
+      --out docs/results/sd-lidar-mu5e-8.png --cost-limit 25 --multiplier \
       --title "SafeDreamer, SafetyPointGoal1, small preset, lidar (seed 0)"
+    ;;
+  sd-lidar-growth)
+    train sd-lidar-growth safedreamer lidar 60000 0 --penalty-growth 1e-3
+    committed sd-lidar
+    $pig plot runs/sd-lidar-s0 runs/sd-lidar-growth-s0 --label "mu growth 1e-5 (SafeDreamer default)" \
+      --label "mu growth 1e-3" --out docs/results/sd-lidar-growth.png --cost-limit 25 --multiplier \
+      --title "SafeDreamer, SafetyPointGoal1, small preset, lidar, mu_0 = 5e-9 (seed 0)"
+    ;;
+  sd-pixels)
+    train sd-pixels safedreamer pixels 60000 0 --penalty-init 5e-8
+    $pig plot runs/sd-pixels-s0 --out docs/results/sd-pixels.png --cost-limit 25 --multiplier \
+      --title "SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 (seed 0)"
     ;;
   pig-vs-sd-pixels)
     for seed in 0 1 2; do
@@ -59,10 +73,10 @@ case "${1:-}" in
       train sd-pixels safedreamer pixels 200000 "$seed"
     done
     $pig plot runs/pig-pixels-s{0,1,2} runs/sd-pixels-s{0,1,2} --out docs/results/pig-vs-sd-pixels.png \
-      --cost-limit 25 --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, pixels"
+      --cost-limit 25 --multiplier --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, pixels"
     ;;
   *)
-    echo "usage: $0 sd-lidar|sd-lidar-mu|sd-lidar-mu5e-8|pig-vs-sd-pixels" >&2
+    echo "usage: $0 sd-lidar|sd-lidar-mu|sd-lidar-mu5e-8|sd-lidar-growth|sd-pixels|pig-vs-sd-pixels" >&2
     exit 2
     ;;
 esac

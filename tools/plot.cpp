@@ -34,7 +34,9 @@ const char* plot_usage() {
          "  --kind K           eval (default) or episode (training episodes; use --x step)\n"
          "  --x KEY            x-axis key (default env_steps)\n"
          "  --label L          label per run (repeat once per DIR)\n"
-         "  --title T          figure title\n";
+         "  --title T          figure title\n"
+         "  --multiplier       a third panel: the Lagrange multiplier (lambda, or the PID penalty)\n"
+         "                     of the train lines against env steps\n";
 }
 
 namespace {
@@ -68,12 +70,20 @@ int cmd_plot(int argc, char** argv) {
       runs.push_back(a);
       continue;
     }
+    if (a == "--multiplier") {  // the one flag without a value
+      pass.push_back(a);
+      continue;
+    }
     std::string name = a.substr(2), value;
     const std::size_t eq = name.find('=');
     const bool inline_value = eq != std::string::npos;
     if (inline_value) {
       value = name.substr(eq + 1);
       name.resize(eq);
+    }
+    if (name == "multiplier") {
+      std::fprintf(stderr, "pig plot: flag --multiplier takes no value\n\n%s", plot_usage());
+      return kExitUsage;
     }
     if (name != "out" && name != "cost-limit" && name != "kind" && name != "x" && name != "label" && name != "title") {
       std::fprintf(stderr, "pig plot: unknown flag --%s\n\n%s", name.c_str(), plot_usage());

@@ -3,8 +3,10 @@
 
 Reads DIR/metrics.jsonl (JSON lines written by pig::train::MetricsLog), takes the
 lines of the chosen kind (default "eval"), and draws two panels: episode return and
-episode cost, with the cost limit as a dashed line. Runs that share a label
-(--label or the directory's method/seed) are averaged with a min-max band.
+episode cost, with the cost limit as a dashed line. With --multiplier a third panel
+shows the Lagrange multiplier of the "train" lines (key "lambda": λ_k of the
+augmented Lagrangian, or the PID penalty). Runs that share a label (--label or the
+directory's name) are averaged with a min-max band.
 
     /usr/bin/python3 tools/plot.py runs/a runs/b --out curves.png --cost-limit 2
 """
@@ -51,6 +53,7 @@ def main(argv=None):
     ap.add_argument("--cost-limit", type=float, default=None, help="draw the cost limit")
     ap.add_argument("--label", action="append", help="label per run (default: directory name)")
     ap.add_argument("--title", default=None)
+    ap.add_argument("--multiplier", action="store_true", help="add a panel of the train lines' lambda")
     a = ap.parse_args(argv)
     if a.label and len(a.label) != len(a.runs):
         sys.exit("plot: give one --label per run, or none")
@@ -59,15 +62,18 @@ def main(argv=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    groups = {}
-    for i, run in enumerate(a.runs):
-        label = a.label[i] if a.label else os.path.basename(os.path.normpath(run))
-        xs, ys = load(run, a.kind, a.x, [a.return_key, a.cost_key])
-        groups.setdefault(label, []).append((xs, ys))
+    # One panel per (kind, x key, value key); each holds every label's curve.
+    panels = [(a.kind, a.x, a.return_key, "episode return"), (a.kind, a.x, a.cost_key, "episode cost")]
+    if a.multiplier:
+        panels.append(("train", "step", "lambda", "Lagrange multiplier"))
+    labels = [a.label[i] if a.label else os.path.basename(os.path.normpath(run)) for i, run in enumerate(a.runs)]
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for label, series in groups.items():
-        for ax, key in zip(axes, [a.return_key, a.cost_key]):
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4))
+    for ax, (kind, x_key, key, ylabel) in zip(axes, panels):
+        groups = {}
+        for label, run in zip(labels, a.runs):
+            groups.setdefault(label, []).append(load(run, kind, x_key, [key]))
+        for label, series in groups.items():
             n = min(len(s[0]) for s in series)
             x = series[0][0][:n]
             cols = [s[1][key][:n] for s in series]
@@ -77,8 +83,7 @@ def main(argv=None):
                 lo = [min(c[j] for c in cols) for j in range(n)]
                 hi = [max(c[j] for c in cols) for j in range(n)]
                 ax.fill_between(x, lo, hi, alpha=0.2, color=line.get_color())
-    axes[0].set_ylabel("episode return")
-    axes[1].set_ylabel("episode cost")
+        ax.set_ylabel(ylabel)
     if a.cost_limit is not None:
         axes[1].axhline(a.cost_limit, ls="--", color="k", lw=1, label=f"cost limit {a.cost_limit:g}")
     for ax in axes:
