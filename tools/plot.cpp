@@ -70,10 +70,6 @@ int cmd_plot(int argc, char** argv) {
       runs.push_back(a);
       continue;
     }
-    if (a == "--multiplier") {  // the one flag without a value
-      pass.push_back(a);
-      continue;
-    }
     std::string name = a.substr(2), value;
     const std::size_t eq = name.find('=');
     const bool inline_value = eq != std::string::npos;
@@ -81,9 +77,13 @@ int cmd_plot(int argc, char** argv) {
       value = name.substr(eq + 1);
       name.resize(eq);
     }
-    if (name == "multiplier") {
-      std::fprintf(stderr, "pig plot: flag --multiplier takes no value\n\n%s", plot_usage());
-      return kExitUsage;
+    if (name == "multiplier") {  // the one flag without a value
+      if (inline_value) {
+        std::fprintf(stderr, "pig plot: flag --multiplier takes no value\n\n%s", plot_usage());
+        return kExitUsage;
+      }
+      pass.push_back(a);
+      continue;
     }
     if (name != "out" && name != "cost-limit" && name != "kind" && name != "x" && name != "label" && name != "title") {
       std::fprintf(stderr, "pig plot: unknown flag --%s\n\n%s", name.c_str(), plot_usage());

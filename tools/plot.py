@@ -16,29 +16,34 @@ import os
 import sys
 
 
-def load(run, kind, x_key, keys):
+def read_records(run):
+    """Every JSON line of DIR/metrics.jsonl, parsed once per run."""
     path = os.path.join(run, "metrics.jsonl")
     if not os.path.isfile(path):
         sys.exit(f"plot: {run}: no metrics.jsonl (is this a pig run directory?)")
-    xs, ys = [], {k: [] for k in keys}
+    records = []
     with open(path) as f:
         for n, line in enumerate(f, 1):
             line = line.strip()
             if not line:
                 continue
             try:
-                rec = json.loads(line)
+                records.append(json.loads(line))
             except json.JSONDecodeError as e:
                 sys.exit(f"plot: {path}:{n}: not JSON ({e})")
-            if rec.get("kind") != kind or x_key not in rec:
-                continue
-            if any(rec.get(k) is None for k in keys):
-                continue
-            xs.append(rec[x_key])
-            for k in keys:
-                ys[k].append(rec[k])
+    return path, records
+
+
+def series(path, records, kind, x_key, key):
+    """x and y of the records of `kind` that carry both x_key and key."""
+    xs, ys = [], []
+    for rec in records:
+        if rec.get("kind") != kind or x_key not in rec or rec.get(key) is None:
+            continue
+        xs.append(rec[x_key])
+        ys.append(rec[key])
     if not xs:
-        sys.exit(f"plot: {path}: no '{kind}' lines with {x_key} and {', '.join(keys)}")
+        sys.exit(f"plot: {path}: no '{kind}' lines with {x_key} and {key}")
     return xs, ys
 
 
@@ -67,19 +72,20 @@ def main(argv=None):
     if a.multiplier:
         panels.append(("train", "step", "lambda", "Lagrange multiplier"))
     labels = [a.label[i] if a.label else os.path.basename(os.path.normpath(run)) for i, run in enumerate(a.runs)]
+    records = [read_records(run) for run in a.runs]
 
     fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4))
     for ax, (kind, x_key, key, ylabel) in zip(axes, panels):
         groups = {}
-        for label, run in zip(labels, a.runs):
-            groups.setdefault(label, []).append(load(run, kind, x_key, [key]))
-        for label, series in groups.items():
-            n = min(len(s[0]) for s in series)
-            x = series[0][0][:n]
-            cols = [s[1][key][:n] for s in series]
+        for label, (path, recs) in zip(labels, records):
+            groups.setdefault(label, []).append(series(path, recs, kind, x_key, key))
+        for label, runs in groups.items():
+            n = min(len(xs) for xs, _ in runs)
+            x = runs[0][0][:n]
+            cols = [ys[:n] for _, ys in runs]
             mean = [sum(c[j] for c in cols) / len(cols) for j in range(n)]
-            line, = ax.plot(x, mean, label=f"{label} (n={len(series)})" if len(series) > 1 else label)
-            if len(series) > 1:
+            line, = ax.plot(x, mean, label=f"{label} (n={len(runs)})" if len(runs) > 1 else label)
+            if len(runs) > 1:
                 lo = [min(c[j] for c in cols) for j in range(n)]
                 hi = [max(c[j] for c in cols) for j in range(n)]
                 ax.fill_between(x, lo, hi, alpha=0.2, color=line.get_color())
