@@ -3,17 +3,22 @@
 #
 #   build-asan/   clang, ASan + UBSan: the layer-level areas (core, nn, conv, dist,
 #                 agent, train, env, camera), the runtime-indexed and memory-managing code.
-#   build-clang/  clang: the compositions, world models and agents (compose, model, pig).
-#   build-test/   g++, the default toolchain: the pig tool and its smoke tests, the
-#                 examples, the package and compile-fail tests, and core, dist, agent,
-#                 env and camera again, whose zero-malloc checks need the plain allocator.
+#   build-clang/  clang: the compositions, world models and agents (compose, model, pig),
+#                 the pig tool and its smoke tests, and the examples.
+#   build-test/   g++, the default toolchain: the package and compile-fail tests, and
+#                 core, dist, agent, env and camera again, whose zero-malloc checks need
+#                 the plain allocator.
 #
 # Every tree compiles its tests at -O1 (tests/CMakeLists.txt): the whole suite runs in
 # about a minute, so compile time is what counts on 2 cores. Measured on a 2-core
 # machine: ASan+UBSan makes g++ ~3x slower on these templates and clang ~1.8x, and
-# clang compiles the model-level test units 1.3-2x faster than g++, hence the split.
-# The tool carries only the Tiny models of the methods its smoke tests run
-# (PIG_CLI_TINY_ONLY, PIG_CLI_TINY_METHODS); benches are not built here.
+# clang compiles the model-level units 1.3-2x faster than g++ (the Tiny Scaffolder unit
+# of the tool: 156 s against 276 s), hence the split; g++ builds the tool and the
+# examples in build/ (the README's command 1). -O0 does not pay: clang compiles
+# test_pig_agent.cpp in 145 s there against 267 s at -O1, but the model-level tree's
+# tests then run 249 s against 8 s. The tool carries only the Tiny models of the
+# methods its smoke tests run (PIG_CLI_TINY_ONLY, PIG_CLI_TINY_METHODS); benches are
+# not built here.
 # Speed is measured in build/ (-O3 -march=native), never here.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,10 +28,9 @@ o1=(-DCMAKE_BUILD_TYPE=Release "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG" -DPIG_BU
 cmake -S . -B build-asan -G Ninja -DCMAKE_CXX_COMPILER="$clang" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-g1 -DNDEBUG" -DPIG_SANITIZE=ON -DPIG_BUILD_BENCH=OFF -DPIG_BUILD_TOOLS=OFF \
   -DPIG_BUILD_EXAMPLES=OFF "-DPIG_TEST_AREAS=core;nn;conv;dist;agent;train;env;camera"
-cmake -S . -B build-clang -G Ninja -DCMAKE_CXX_COMPILER="$clang" "${o1[@]}" -DPIG_BUILD_TOOLS=OFF \
-  -DPIG_BUILD_EXAMPLES=OFF "-DPIG_TEST_AREAS=compose;model;pig"
-cmake -S . -B build-test -G Ninja "${o1[@]}" -DPIG_NATIVE=OFF -DPIG_CLI_TINY_ONLY=ON \
-  "-DPIG_CLI_TINY_METHODS=pigdreamer;safedreamer;scaffolder" \
+cmake -S . -B build-clang -G Ninja -DCMAKE_CXX_COMPILER="$clang" "${o1[@]}" -DPIG_NATIVE=OFF -DPIG_CLI_TINY_ONLY=ON \
+  "-DPIG_CLI_TINY_METHODS=pigdreamer;safedreamer;scaffolder" "-DPIG_TEST_AREAS=compose;model;pig"
+cmake -S . -B build-test -G Ninja "${o1[@]}" -DPIG_BUILD_TOOLS=OFF -DPIG_BUILD_EXAMPLES=OFF \
   "-DPIG_TEST_AREAS=core;dist;agent;env;camera;compile_fail;package"
 # The three builds share the two cores, so each one's last long units overlap the others'.
 trees=(build-asan build-clang build-test)
