@@ -172,6 +172,10 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   pig_cli_expect("unknown method exits 2" 2 "unknown method .bogus" train --method bogus --out ${cli_run}_x)
   pig_cli_expect("method not compiled for preset exits 2" 2 "not compiled" train --method pig_norep --preset tiny
                  --out ${cli_run}_x)
+  # The help's "compiled" lines come from the method units: this build (tools/test.sh)
+  # carries only Tiny models, the default build also the Small ones.
+  pig_cli_expect("train --help lists what this binary carries" 0
+                 "^ +safedreamer: (small pixels, small lidar, )?tiny lidar$" train --help)
   pig_cli_expect("unknown task exits 2" 2 "unknown task" train --task SafetyPointGoal9 --out ${cli_run}_x)
   pig_cli_expect("paper preset not compiled exits 2" 2 "not compiled .*-DPIG_CLI_PAPER_METHODS=pigdreamer" train
                  --preset paper --out ${cli_run}_x)

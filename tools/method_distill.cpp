@@ -7,6 +7,8 @@
 
 namespace pig::tools {
 
+std::string compiled_distill() { return privileged_pixels_carried<PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(); }
+
 int run_distill(const Job& job) { return run_privileged_pixels<agent::Distill, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "distill"); }
 
 }  // namespace pig::tools

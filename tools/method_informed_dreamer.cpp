@@ -7,6 +7,8 @@
 
 namespace pig::tools {
 
+std::string compiled_informed_dreamer() { return privileged_pixels_carried<PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(); }
+
 int run_informed_dreamer(const Job& job) {
   return run_privileged_pixels<agent::InformedDreamer, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "informed_dreamer");
 }

@@ -7,6 +7,8 @@
 
 namespace pig::tools {
 
+std::string compiled_pigdreamer() { return privileged_pixels_carried<PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(); }
+
 int run_pigdreamer(const Job& job) { return run_privileged_pixels<agent::PigDreamer, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "pigdreamer"); }
 
 }  // namespace pig::tools

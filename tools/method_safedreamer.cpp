@@ -8,6 +8,11 @@
 
 namespace pig::tools {
 
+std::string compiled_safedreamer() {
+  return carried_list({PIG_CLI_TINY_ONLY ? "" : "small pixels", PIG_CLI_TINY_ONLY ? "" : "small lidar",
+                       PIG_CLI_WITH_TINY ? "tiny lidar" : "", PIG_CLI_WITH_PAPER ? "paper pixels" : ""});
+}
+
 int run_safedreamer(const Job& job) {
   using model::ImageCodec;
   using model::Small;
@@ -30,9 +35,7 @@ int run_safedreamer(const Job& job) {
     return run_job<agent::SafeDreamer<model::Paper, ImageCodec>, train::PixelObs<model::Paper::image>, model::Paper,
                    ImageCodec>(job);
 #endif
-  throw not_compiled("safedreamer", preset, obs,
-                     {PIG_CLI_TINY_ONLY ? "" : "small pixels", PIG_CLI_TINY_ONLY ? "" : "small lidar",
-                      PIG_CLI_WITH_TINY ? "tiny lidar" : "", PIG_CLI_WITH_PAPER ? "paper pixels" : ""});
+  throw not_compiled("safedreamer", preset, obs, compiled_safedreamer());
 }
 
 }  // namespace pig::tools

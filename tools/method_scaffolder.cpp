@@ -7,6 +7,8 @@
 
 namespace pig::tools {
 
+std::string compiled_scaffolder() { return privileged_pixels_carried<PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(); }
+
 int run_scaffolder(const Job& job) { return run_privileged_pixels<agent::Scaffolder, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "scaffolder"); }
 
 }  // namespace pig::tools

@@ -35,22 +35,33 @@ int run_informed_dreamer(const Job& job);
 int run_scaffolder(const Job& job);
 int run_distill(const Job& job);
 
+// What each method's unit carries, e.g. "small pixels, tiny pixels" ("nothing" when
+// empty): the same list its NotCompiled error gives, and `pig train --help` prints.
+std::string compiled_safedreamer();
+std::string compiled_pigdreamer();
+std::string compiled_pig_norep();
+std::string compiled_pig_nli();
+std::string compiled_informed_dreamer();
+std::string compiled_scaffolder();
+std::string compiled_distill();
+
 struct Method {
   const char* name;
   int (*run)(const Job&);
+  std::string (*compiled)();
   const char* summary;
 };
 
 inline constexpr Method kMethods[] = {
-    {"pigdreamer", &run_pigdreamer,
+    {"pigdreamer", &run_pigdreamer, &compiled_pigdreamer,
      "PIGDreamer: privileged RSSM, oracle alignment, heads/critics on both states, Twisted Imagination"},
-    {"safedreamer", &run_safedreamer, "SafeDreamer: DreamerV3 + augmented Lagrangian, no privileged information"},
-    {"informed_dreamer", &run_informed_dreamer, "Informed-Dreamer: SafeDreamer whose decoder also reconstructs i"},
-    {"pig_norep", &run_pig_norep, "PIGDreamer without the oracle alignment (ablation)"},
-    {"pig_nli", &run_pig_nli, "PIGDreamer with Nested Latent Imagination instead of Twisted (ablation)"},
-    {"scaffolder", &run_scaffolder,
+    {"safedreamer", &run_safedreamer, &compiled_safedreamer, "SafeDreamer: DreamerV3 + augmented Lagrangian, no privileged information"},
+    {"informed_dreamer", &run_informed_dreamer, &compiled_informed_dreamer, "Informed-Dreamer: SafeDreamer whose decoder also reconstructs i"},
+    {"pig_norep", &run_pig_norep, &compiled_pig_norep, "PIGDreamer without the oracle alignment (ablation)"},
+    {"pig_nli", &run_pig_nli, &compiled_pig_nli, "PIGDreamer with Nested Latent Imagination instead of Twisted (ablation)"},
+    {"scaffolder", &run_scaffolder, &compiled_scaffolder,
      "Scaffolder: full model on o and i, exploration actor, Nested Latent Imagination for the target actor"},
-    {"distill", &run_distill,
+    {"distill", &run_distill, &compiled_distill,
      "Distill: a teacher on the privileged model, behaviour-cloned into the camera-only student"},
 };
 

@@ -72,6 +72,7 @@ int train_with(const TrainOptions& o) {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
   const std::int64_t start_steps = tr.env_steps();
+  const std::int64_t start_updates = tr.updates();  // the rates below are this process's, also after --resume
   auto last_print = t0 - std::chrono::seconds(10);
   std::deque<std::pair<Clock::time_point, std::int64_t>> window{{t0, start_steps}};
   bool in_prefill = true;
@@ -117,7 +118,7 @@ int train_with(const TrainOptions& o) {
               end == train::RunEnd::Stopped ? "stopped by signal, checkpoint saved" : "finished",
               static_cast<long long>(p.env_steps), static_cast<long long>(p.total_steps), clock_text(el).c_str(),
               el > 0 ? double(p.env_steps - start_steps) / el : 0.0, static_cast<long long>(p.updates),
-              el > 0 ? double(p.updates) / el : 0.0);
+              el > 0 ? double(p.updates - start_updates) / el : 0.0);
   if (p.has_episode) std::printf("  last episode: return %.3f, cost %.1f\n", p.last_return, p.last_cost);
   const train::EvalResult& ev = tr.last_eval();
   if (ev.episodes > 0)
@@ -187,21 +188,34 @@ int run_job(const Job& job) {
   return kExitFailure;
 }
 
-/// The NotCompiled error of a method: names what this binary carries for it
-/// (`compiled`: "small pixels", ...; empty entries are left out) and, when the
-/// opt-in Paper preset is missing, the CMake list that adds it.
-inline NotCompiled not_compiled(const std::string& method, const std::string& preset, const std::string& obs,
-                                std::initializer_list<const char*> compiled) {
+/// What a unit carries for its method: the non-empty `entries` ("small pixels", ...)
+/// joined by ", ", or "nothing".
+inline std::string carried_list(std::initializer_list<const char*> entries) {
   std::string list;
-  for (const char* c : compiled)
-    if (c && *c) list += (list.empty() ? "" : ", ") + std::string(c);
+  for (const char* e : entries)
+    if (e && *e) list += (list.empty() ? "" : ", ") + std::string(e);
+  return list.empty() ? "nothing" : list;
+}
+
+/// The NotCompiled error of a method: names what this binary carries for it
+/// (`list`, from carried_list) and, when the opt-in Paper preset is missing, the
+/// CMake list that adds it.
+inline NotCompiled not_compiled(const std::string& method, const std::string& preset, const std::string& obs,
+                                const std::string& list) {
   std::string msg = "method '" + method + "' with preset '" + preset + "' and obs '" + obs +
-                    "' is not compiled into this binary (compiled: " + (list.empty() ? "nothing" : list) + ")";
+                    "' is not compiled into this binary (compiled: " + list + ")";
   if (preset == "paper" && obs != "pixels")
     msg += "; the Paper preset is built for pixels only";
   else if (preset == "paper" && list.find("paper") == std::string::npos)
     msg += "; the Paper preset is opt-in: configure with -DPIG_CLI_PAPER_METHODS=" + method + " and rebuild";
   return NotCompiled(msg);
+}
+
+/// What run_privileged_pixels<AgentT, WithTiny, WithPaper> carries.
+template <bool WithTiny, bool WithPaper>
+std::string privileged_pixels_carried() {
+  return carried_list({PIG_CLI_TINY_ONLY ? "" : "small pixels", WithTiny ? "tiny pixels" : "",
+                       WithPaper ? "paper pixels" : ""});
 }
 
 /// The runner of a privileged method on pixels: its agent template takes
@@ -229,9 +243,7 @@ int run_privileged_pixels(const Job& job, const char* method) {
       return run_job<AgentT<model::Paper, ImageCodec, P>, train::PixelObs<model::Paper::image>, model::Paper,
                      ImageCodec>(job);
   }
-  throw not_compiled(method, preset, obs,
-                     {PIG_CLI_TINY_ONLY ? "" : "small pixels", WithTiny ? "tiny pixels" : "",
-                      WithPaper ? "paper pixels" : ""});
+  throw not_compiled(method, preset, obs, privileged_pixels_carried<WithTiny, WithPaper>());
 }
 
 }  // namespace pig::tools

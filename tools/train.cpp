@@ -36,7 +36,9 @@ namespace pig::tools {
 std::atomic<bool> g_stop{false};
 extern "C" void pig_on_signal(int) { g_stop.store(true); }
 
-const char* train_usage() {
+namespace {
+
+const char* train_usage_head() {
   return "usage: pig train --out DIR [flags]\n"
          "\n"
          "Trains a safe model-based agent on one task and writes DIR/config.json,\n"
@@ -44,10 +46,11 @@ const char* train_usage() {
          "\n"
          "  --method M          pigdreamer (default) | safedreamer | informed_dreamer | pig_norep | pig_nli\n"
          "                      | scaffolder | distill\n"
-         "                      compiled: pigdreamer, scaffolder, distill small|tiny pixels; safedreamer\n"
-         "                      small pixels, small|tiny lidar; informed_dreamer, pig_norep, pig_nli\n"
-         "                      small pixels\n"
-         "  --task NAME         task (default SafetyPointGoal1; the SafetyPointGoal1 record layout)\n"
+         "                      compiled into this binary:\n";
+}
+
+const char* train_usage_tail() {
+  return "  --task NAME         task (default SafetyPointGoal1; the SafetyPointGoal1 record layout)\n"
          "  --preset P          small (CPU default) | tiny (tests) | paper (algo.md §8; only the methods\n"
          "                      the build lists in -DPIG_CLI_PAPER_METHODS, none by default)\n"
          "  --obs O             pixels (64x64 camera on small, 16x16 on tiny) | lidar (default pixels)\n"
@@ -72,6 +75,19 @@ const char* train_usage() {
          "  --pid-kp, --pid-ki, --pid-kd X   pid gains (defaults 0, 0.1, 0)\n"
          "  --pid-max X         pid: penalty cap (default 100)\n"
          "  --quiet             no progress line\n";
+}
+
+}  // namespace
+
+const char* train_usage() {
+  // Built once: the "compiled" lines come from each method's unit (what this binary carries).
+  static const std::string text = [] {
+    std::string carried;
+    for (const Method& m : kMethods)
+      carried += "                        " + std::string(m.name) + ": " + m.compiled() + "\n";
+    return std::string(train_usage_head()) + carried + train_usage_tail();
+  }();
+  return text.c_str();
 }
 
 namespace {
