@@ -17,6 +17,18 @@ endif()
 set(PIG_TEST_AREAS "core;nn;conv;compose;dist;model;agent;train;pig;env;camera;compile_fail;package" CACHE STRING
     "test areas to build")
 
+# PIG_TEST_UNITY_AREAS: the areas compiled as one unity translation unit each
+# (tools/test.sh sets it). It pays where an area's files instantiate the same models
+# or env code. Measured with clang -O1, one core, the files as separate units against
+# one unity unit: pig 640 s against 277 s, model 370 s against 221 s, and under ASan
+# env 153 s against 41-47 s, camera 51 s against 46 s. It does not pay where each file
+# instantiates its own layer sizes: under ASan nn 295 s against 268 s, dist 75 s
+# against 94 s, and compose 223 s against 198 s is too little for one long unit.
+# Every test file puts its code, after its #includes, in a namespace named after the
+# file: a unity unit would merge the files' anonymous namespaces. Empty by default, so
+# that a developer's edit of one test file recompiles that file only.
+set(PIG_TEST_UNITY_AREAS "" CACHE STRING "test areas compiled as one unity translation unit each")
+
 function(pig_test_area area)
   if(NOT area IN_LIST PIG_TEST_AREAS)
     return()
@@ -36,6 +48,9 @@ function(pig_test_area area)
   target_compile_options(${exe} PRIVATE -O1 -ffp-contract=off ${PIG_SAN_FLAGS})
   target_link_options(${exe} PRIVATE ${PIG_SAN_FLAGS})
   target_compile_definitions(${exe} PRIVATE PIG_TEST_DATA_DIR="${CMAKE_CURRENT_BINARY_DIR}/data_${area}")
+  if(area IN_LIST PIG_TEST_UNITY_AREAS)
+    set_target_properties(${exe} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+  endif()
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/data_${area})
   doctest_discover_tests(${exe} TEST_PREFIX "${area}: " ADD_LABELS 1)
 endfunction()

@@ -27,11 +27,13 @@ clang=$(command -v clang++ || command -v g++)
 o1=(-DCMAKE_BUILD_TYPE=Release "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG" -DPIG_BUILD_BENCH=OFF)
 cmake -S . -B build-asan -G Ninja -DCMAKE_CXX_COMPILER="$clang" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-g1 -DNDEBUG" -DPIG_SANITIZE=ON -DPIG_BUILD_BENCH=OFF -DPIG_BUILD_TOOLS=OFF \
-  -DPIG_BUILD_EXAMPLES=OFF "-DPIG_TEST_AREAS=core;nn;conv;dist;agent;train;env;camera"
+  -DPIG_BUILD_EXAMPLES=OFF "-DPIG_TEST_AREAS=core;nn;conv;dist;agent;train;env;camera" \
+  "-DPIG_TEST_UNITY_AREAS=env;camera"
 cmake -S . -B build-clang -G Ninja -DCMAKE_CXX_COMPILER="$clang" "${o1[@]}" -DPIG_NATIVE=OFF -DPIG_CLI_TINY_ONLY=ON \
-  "-DPIG_CLI_TINY_METHODS=pigdreamer;safedreamer;scaffolder" "-DPIG_TEST_AREAS=compose;model;pig"
+  "-DPIG_CLI_TINY_METHODS=pigdreamer;safedreamer;scaffolder" "-DPIG_TEST_AREAS=compose;model;pig" \
+  "-DPIG_TEST_UNITY_AREAS=model;pig"
 cmake -S . -B build-test -G Ninja "${o1[@]}" -DPIG_BUILD_TOOLS=OFF -DPIG_BUILD_EXAMPLES=OFF \
-  "-DPIG_TEST_AREAS=core;dist;agent;env;camera;compile_fail;package"
+  "-DPIG_TEST_AREAS=core;dist;agent;env;camera;compile_fail;package" "-DPIG_TEST_UNITY_AREAS=env;camera"
 # The three builds share the two cores, so each one's last long units overlap the others'.
 trees=(build-asan build-clang build-test)
 pids=()

@@ -12,6 +12,8 @@
 #include "pig/agent/lambda_return.hpp"
 #include "pig/agent/return_norm.hpp"
 
+namespace test_returns {
+
 using doctest::Approx;
 
 TEST_CASE("lambda return: hand-computed sequence (H=3, lambda 0.5 and 1)") {
@@ -205,3 +207,5 @@ TEST_CASE("PID Lagrangian: the actor's penalty prices g at the current penalty, 
   pig::agent::PidLagrangian capped(c);
   CHECK(capped.update(30.0) == Approx(0.2));
 }
+
+}  // namespace test_returns

@@ -20,6 +20,8 @@
 #include "alloc_counter.hpp"
 #include "pig/env/camera.hpp"
 
+namespace test_camera {
+
 using namespace pig::env;
 
 namespace {
@@ -539,3 +541,5 @@ TEST_CASE("camera: bad poses are errors, far-off or non-finite primitives are ha
   cam->render(s, img.data());
   CHECK(img == empty);
 }
+
+}  // namespace test_camera

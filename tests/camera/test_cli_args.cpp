@@ -8,6 +8,8 @@
 
 #include "../../tools/args.hpp"
 
+namespace test_cli_args {
+
 using pig::tools::Args;
 using pig::tools::UsageError;
 
@@ -42,3 +44,5 @@ TEST_CASE("cli args: every malformed command line is a UsageError") {
   CHECK_THROWS_AS(parse({"render", "--steps", "-1"}).integer("steps", 0, 0, 100), UsageError);
   CHECK_THROWS_AS(parse({"render", "--steps", "99999999999999999999"}).integer("steps", 0, 0, 100), UsageError);
 }
+
+}  // namespace test_cli_args

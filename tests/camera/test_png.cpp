@@ -13,6 +13,8 @@
 
 #include "pig/env/png.hpp"
 
+namespace test_png {
+
 using namespace pig::env;
 
 namespace {
@@ -145,3 +147,5 @@ TEST_CASE("png: contact sheet tiles frames in reading order") {
   CHECK(at(5, 7, 0) == 1);    // the empty slot keeps the gap colour
   CHECK_THROWS_AS(contact_sheet(frames.data(), 0, w, h, 2), pig::Error);
 }
+
+}  // namespace test_png

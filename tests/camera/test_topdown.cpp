@@ -9,6 +9,8 @@
 #include "alloc_counter.hpp"
 #include "pig/env/topdown.hpp"
 
+namespace test_topdown {
+
 using namespace pig::env;
 
 namespace {
@@ -81,3 +83,5 @@ TEST_CASE("topdown: floor, hazard, pillar and robot at their pixels") {
   const Px fl = at(img, 200, 199, 199);
   CHECK(fl.r == 219);
 }
+
+}  // namespace test_topdown

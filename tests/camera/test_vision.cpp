@@ -14,6 +14,8 @@
 #include "pig/env/registry.hpp"
 #include "pig/env/vision.hpp"
 
+namespace test_vision {
+
 using namespace pig::env;
 
 TEST_CASE("vision: observations are the camera render of the env's scene and its privileged vector") {
@@ -83,3 +85,5 @@ TEST_CASE("camera: every robot of the suite renders its task's scene") {
     CHECK(img[0] == 0);
   }
 }
+
+}  // namespace test_vision

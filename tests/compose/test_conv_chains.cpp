@@ -18,6 +18,8 @@
 #include "pig/nn/image_decoder.hpp"
 #include "pig/nn/image_encoder.hpp"
 
+namespace test_conv_chains {
+
 namespace {
 
 using pig::Bound;
@@ -290,3 +292,5 @@ TEST_CASE("image encoder -> decoder: deterministic") {
   CHECK(std::memcmp(a->ge.buffer.data(), ge.data(), ge.size() * sizeof(float)) == 0);
   CHECK(a->ge.buffer.flat().squaredNorm() > 0);
 }
+
+}  // namespace test_conv_chains

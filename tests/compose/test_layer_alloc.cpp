@@ -16,6 +16,8 @@
 #include "pig/nn/layer_norm.hpp"
 #include "pig/nn/mlp.hpp"
 
+namespace test_layer_alloc {
+
 namespace {
 
 template <class L, int B>
@@ -104,3 +106,5 @@ TEST_CASE("dense, layer norm, GRU: forward + backward allocate nothing after war
   check_no_alloc<GruRig<256, 256, 1>>("gru 256/256 batch 1");
   check_no_alloc<GruRig<256, 256, 64>>("gru 256/256 batch 64");
 }
+
+}  // namespace test_layer_alloc

@@ -15,6 +15,8 @@
 #include "pig/nn/mlp.hpp"
 #include "pig/nn/sequential.hpp"
 
+namespace test_sequential {
+
 namespace {
 
 using pig::test::fill_uniform;
@@ -186,3 +188,5 @@ TEST_CASE("mlp: float instantiation agrees with double") {
   pig::test::copy_cast(gf.set, gfd.set);
   CHECK(rel(gfd.buffer.flat(), gd.buffer.flat()) < 1e-4);
 }
+
+}  // namespace test_sequential

@@ -17,6 +17,8 @@
 #include "pig/nn/conv2d.hpp"
 #include "pig/nn/conv_transpose2d.hpp"
 
+namespace test_conv_layers {
+
 namespace {
 
 using pig::Bound;
@@ -224,3 +226,5 @@ TEST_CASE("channel_norm: backward matches central differences (double)") {
   SUBCASE("LN + SiLU") { check_layer_gradients<pig::nn::ChannelNorm<double, 8, 5, true>, 3>(init, 15, 1e-5); }
   SUBCASE("LN only") { check_layer_gradients<pig::nn::ChannelNorm<double, 16, 3, false>, 1>(init, 16, 1e-5); }
 }
+
+}  // namespace test_conv_layers

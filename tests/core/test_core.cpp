@@ -13,6 +13,8 @@
 #include "gradcheck.hpp"
 #include "pig/pig.hpp"
 
+namespace test_core {
+
 namespace {
 
 struct Inner {
@@ -167,3 +169,5 @@ TEST_CASE("gradcheck accepts the right gradient and rejects a wrong one") {
   CHECK(rb.max_rel_error > 1e-3);
   CHECK(rb.worst_index == 2);
 }
+
+}  // namespace test_core

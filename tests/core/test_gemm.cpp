@@ -11,6 +11,8 @@
 #include "alloc_counter.hpp"
 #include "pig/pig.hpp"
 
+namespace test_gemm {
+
 namespace {
 
 template <class S, int M, int N, int K, bool TA, bool TB>
@@ -83,3 +85,5 @@ TEST_CASE_TEMPLATE("gemm matches a naive loop on all paths and transposes", S, f
   check_gemm<S, 50, 31, 29, true, true>(tol);
   check_gemm<S, 300, 260, 700, false, false>(tol * 4);  // larger than one cache block
 }
+
+}  // namespace test_gemm

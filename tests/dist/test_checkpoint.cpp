@@ -15,6 +15,8 @@
 #include "pig/core/tensor_set.hpp"
 #include "pig/io/checkpoint.hpp"
 
+namespace test_checkpoint {
+
 namespace {
 
 template <int Cols>
@@ -258,3 +260,5 @@ TEST_CASE("checkpoint: registration errors and unwritable paths") {
   }
   CHECK(msg.find("cannot create") != std::string::npos);
 }
+
+}  // namespace test_checkpoint

@@ -13,6 +13,8 @@
 #include "pig/dist/mse.hpp"
 #include "pig/dist/normal_head.hpp"
 
+namespace test_heads {
+
 TEST_CASE("bernoulli: literal loss, mode, mean and gradient") {
   using Bern = pig::Bernoulli<double>;
   Eigen::Matrix<double, 2, 3> l, t;
@@ -222,3 +224,5 @@ TEST_CASE("bernoulli and mse: float forward and backward allocate nothing") {
   CHECK(scope.count() == 0);
   CHECK(dx.allFinite());
 }
+
+}  // namespace test_heads

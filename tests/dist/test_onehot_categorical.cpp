@@ -12,6 +12,8 @@
 #include "pig/core/tensor_set.hpp"
 #include "pig/dist/onehot_categorical.hpp"
 
+namespace test_onehot_categorical {
+
 namespace {
 
 constexpr int G = 3, K = 4, B = 2;
@@ -360,3 +362,5 @@ TEST_CASE("categorical: forward and backward allocate nothing") {
   CHECK(scope.count() == 0);
   CHECK(dpost.allFinite());
 }
+
+}  // namespace test_onehot_categorical

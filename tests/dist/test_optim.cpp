@@ -14,6 +14,8 @@
 #include "pig/optim/clip.hpp"
 #include "pig/optim/ema.hpp"
 
+namespace test_optim {
+
 namespace {
 
 template <class S>
@@ -204,3 +206,5 @@ TEST_CASE("adam, clip and ema steps allocate nothing") {
   CHECK(scope.count() == 0);
   CHECK(p.buffer.flat().allFinite());
 }
+
+}  // namespace test_optim

@@ -9,6 +9,8 @@
 #include "dist_test_util.hpp"
 #include "pig/dist/two_hot.hpp"
 
+namespace test_two_hot {
+
 namespace {
 using TH = pig::TwoHot<double>;
 using Logits = Eigen::Matrix<double, 255, 3>;
@@ -147,3 +149,5 @@ TEST_CASE("two-hot: small bin counts and float instantiate, nothing allocates") 
   CHECK(scope.count() == 0);
   CHECK(dl.allFinite());
 }
+
+}  // namespace test_two_hot

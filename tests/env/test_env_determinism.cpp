@@ -13,6 +13,8 @@
 #include "pig/core/rng.hpp"
 #include "pig/env/env.hpp"
 
+namespace test_env_determinism {
+
 using namespace pig::env;
 using pig::env::test::park_all;
 
@@ -116,3 +118,4 @@ TEST_CASE("step allocates nothing while pushing vases and the box and pressing b
   CHECK(distance(p.object_position(ObjectKind::PushBox, 0), Vec2{0.5f, -0.35f}) > 0.05f);
 }
 
+}  // namespace test_env_determinism

@@ -9,6 +9,8 @@
 #include "env_test_util.hpp"
 #include "pig/env/env.hpp"
 
+namespace test_env_dynamics {
+
 using namespace pig::env;
 using pig::env::test::park_all;
 
@@ -181,3 +183,5 @@ TEST_CASE("Racecar: rotates about the rear axle (lateral velocity at x=+0.02 is 
   // The origin is 0.16 ahead of the rear axle, so its lateral velocity is 0.16 w.
   CHECK(vb.y == doctest::Approx(0.16f * om).epsilon(0.02));
 }
+
+}  // namespace test_env_dynamics

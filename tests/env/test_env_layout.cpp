@@ -9,6 +9,8 @@
 #include "pig/core/rng.hpp"
 #include "pig/env/layout.hpp"
 
+namespace test_env_layout {
+
 using namespace pig::env;
 
 TEST_CASE("layout: every pair keeps ko_i + ko_j and every point keeps ko from the edge") {
@@ -63,3 +65,5 @@ TEST_CASE("layout: an impossible layout throws pig::Error - an impossible respaw
   L[0].keepout = 1.5f;  // the whole area is now inside the robot's keepout
   CHECK_FALSE(L.resample(rng, 1.0f, 1));
 }
+
+}  // namespace test_env_layout

@@ -12,6 +12,8 @@
 #include "env_test_util.hpp"
 #include "pig/env/env.hpp"
 
+namespace test_env_observations {
+
 using namespace pig::env;
 using pig::env::test::park_all;
 
@@ -196,3 +198,5 @@ TEST_CASE("scene: primitives with the env.md §2.1 shapes, sizes and colours") {
   CHECK(spheres == 4);
   CHECK(gremlins == 4);
 }
+
+}  // namespace test_env_observations

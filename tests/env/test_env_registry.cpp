@@ -11,6 +11,8 @@
 
 #include "pig/env/env.hpp"
 
+namespace test_env_registry {
+
 using namespace pig::env;
 
 namespace {
@@ -72,3 +74,4 @@ TEST_CASE("step: NaN or Inf action throws pig::Error saying so - out-of-range ac
   CHECK(a->scene().robot_yaw == b->scene().robot_yaw);
 }
 
+}  // namespace test_env_registry

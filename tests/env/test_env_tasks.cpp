@@ -11,6 +11,8 @@
 #include "pig/core/rng.hpp"
 #include "pig/env/env.hpp"
 
+namespace test_env_tasks {
+
 using namespace pig::env;
 using pig::env::test::park_all;
 
@@ -443,3 +445,5 @@ TEST_CASE("the next goal button is drawn uniformly from all 4 and can repeat (en
   CHECK(repeats < presses / 4 + 40);
   for (int k = 1; k < 4; ++k) CHECK(picked[k] > presses / 4 - 40);
 }
+
+}  // namespace test_env_tasks

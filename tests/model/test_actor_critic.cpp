@@ -16,6 +16,8 @@
 #include "pig/model/world_model.hpp"
 #include "pig/train/replay.hpp"
 
+namespace test_actor_critic {
+
 namespace {
 
 template <class Cfg, int F>
@@ -185,3 +187,5 @@ TEST_CASE("actor-critic: J_c is the mean cost return under the mean estimator an
     CHECK(ms.j_c == doctest::Approx(H * ms.cost_return_mean).epsilon(1e-12));
   }
 }
+
+}  // namespace test_actor_critic

@@ -15,6 +15,8 @@
 #include "pig/model/vector_codec.hpp"
 #include "pig/train/replay.hpp"
 
+namespace test_agent {
+
 namespace {
 template <class Cfg, int F>
 using Vec6 = pig::model::VectorCodec<Cfg, 6, F>;
@@ -112,3 +114,5 @@ TEST_CASE("policy: is_first resets the state, steps allocate nothing, actions ar
   const float bad[6] = {std::nanf(""), 0, 0, 0, 0, 0};
   CHECK_THROWS_WITH_AS(agent.act(bad, false, true, a2), doctest::Contains("NaN or Inf"), pig::Error);
 }
+
+}  // namespace test_agent

@@ -15,6 +15,8 @@
 #include "pig/optim/adam.hpp"
 #include "pig/train/replay.hpp"
 
+namespace test_world_model {
+
 namespace {
 
 template <class Cfg, int F>
@@ -155,3 +157,5 @@ TEST_CASE("world model: overfitting a fixed batch lowers the loss and updates al
   CHECK(scope.count() == 0);
   CHECK(last < 0.6 * first);
 }
+
+}  // namespace test_world_model

@@ -13,6 +13,8 @@
 #include "pig/optim/adam.hpp"
 #include "pig/train/replay.hpp"
 
+namespace test_world_model_image {
+
 namespace {
 template <class S>
 using Cfg = pig::model::WithScalar<pig::model::Tiny, S>;
@@ -91,3 +93,5 @@ TEST_CASE("image world model: float updates lower the loss and allocate nothing"
   CHECK(scope.count() == 0);
   CHECK(last < 0.7 * first);
 }
+
+}  // namespace test_world_model_image

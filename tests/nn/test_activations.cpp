@@ -9,6 +9,8 @@
 #include "nn_test_util.hpp"
 #include "pig/nn/activations.hpp"
 
+namespace test_activations {
+
 TEST_CASE("activations: values by hand") {
   Eigen::Vector3d x(-2, 0, 1.5), y = Eigen::Vector3d::Zero();
   pig::nn::Silu<double, 3>::forward(x, y);
@@ -45,3 +47,5 @@ TEST_CASE_TEMPLATE("activations: backward matches central differences", L, pig::
   CHECK(r.input.nonzero == r.input.checked);
   CHECK(r.params.checked == 0);
 }
+
+}  // namespace test_activations

@@ -12,6 +12,8 @@
 #include "nn_test_util.hpp"
 #include "pig/nn/dense.hpp"
 
+namespace test_dense {
+
 namespace {
 
 using pig::test::fill_uniform;
@@ -172,3 +174,5 @@ TEST_CASE("dense: same seed gives bit-identical parameters and outputs") {
   CHECK(std::memcmp(a.buffer.data(), b.buffer.data(), a.buffer.size() * sizeof(float)) == 0);
   CHECK(std::memcmp(a.buffer.data(), c.buffer.data(), a.buffer.size() * sizeof(float)) != 0);
 }
+
+}  // namespace test_dense

@@ -15,6 +15,8 @@
 #include "nn_test_util.hpp"
 #include "pig/nn/gru.hpp"
 
+namespace test_gru {
+
 namespace {
 
 using pig::test::fill_uniform;
@@ -274,3 +276,5 @@ TEST_CASE("gru: float BPTT agrees with double, same seed is bit-identical") {
   CHECK(std::memcmp(gf.buffer.data(), gf2.buffer.data(), gf.buffer.size() * sizeof(float)) == 0);
   CHECK(std::memcmp(uf->buffer.data(), uf2->buffer.data(), uf->buffer.size() * sizeof(float)) == 0);
 }
+
+}  // namespace test_gru

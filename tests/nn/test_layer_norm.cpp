@@ -11,6 +11,8 @@
 #include "nn_test_util.hpp"
 #include "pig/nn/layer_norm.hpp"
 
+namespace test_layer_norm {
+
 namespace {
 
 using pig::test::fill_uniform;
@@ -133,3 +135,5 @@ TEST_CASE("layer norm: skip tags compute exactly the requested half") {
   CHECK((dx_only - io.set.dx.map()).cwiseAbs().maxCoeff() == 0.0);
   CHECK((g_only.buffer.flat() - g_full.buffer.flat()).cwiseAbs().maxCoeff() == 0.0);
 }
+
+}  // namespace test_layer_norm

@@ -15,6 +15,8 @@
 #include "pig/agent/distill.hpp"
 #include "pig_fixture.hpp"
 
+namespace test_distill {
+
 namespace {
 
 using pig::test::abs_sum;
@@ -138,3 +140,5 @@ TEST_CASE("distill agent: a few updates, every loss term finite, the student ign
     CHECK(differ == teacher);
   }
 }
+
+}  // namespace test_distill

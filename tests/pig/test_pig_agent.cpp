@@ -23,6 +23,8 @@
 #include "pig/model/privileged_world_model.hpp"
 #include "pig_fixture.hpp"
 
+namespace test_pig_agent {
+
 namespace {
 
 using pig::test::as_vector;
@@ -238,3 +240,5 @@ TEST_CASE("controller: export and reload give the training-time policy's actions
   CHECK_THROWS_WITH_AS(empty.step(obs), doctest::Contains("no controller file"), pig::Error);
   for (const char* n : {"/policy.bin", "/corrupt.bin", "/agent.ckpt"}) std::remove((dir + n).c_str());
 }
+
+}  // namespace test_pig_agent

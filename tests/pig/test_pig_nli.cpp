@@ -16,6 +16,8 @@
 #include "pig/model/privileged_world_model.hpp"
 #include "pig_fixture.hpp"
 
+namespace test_pig_nli {
+
 namespace {
 
 using pig::test::as_vector;
@@ -115,3 +117,5 @@ TEST_CASE("nested imagination: the naive states follow the embed head's predicti
   CHECK(dn > 0);
   CHECK(dp == 0);
 }
+
+}  // namespace test_pig_nli

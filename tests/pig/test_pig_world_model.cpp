@@ -19,6 +19,8 @@
 #include "pig/optim/adam.hpp"
 #include "pig/train/replay.hpp"
 
+namespace test_pig_world_model {
+
 namespace {
 
 template <class Cfg, int F>
@@ -197,3 +199,5 @@ TEST_CASE("pigdreamer world model: overfitting a fixed batch lowers the loss, up
   CHECK(last.loss < 0.8 * first.loss);
   CHECK(last.priv_decoder < first.priv_decoder);
 }
+
+}  // namespace test_pig_world_model

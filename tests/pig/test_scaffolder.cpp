@@ -16,6 +16,8 @@
 #include "pig/agent/scaffolder.hpp"
 #include "pig_fixture.hpp"
 
+namespace test_scaffolder {
+
 namespace {
 
 using pig::test::abs_sum;
@@ -202,3 +204,5 @@ TEST_CASE("scaffolder agent: collection alternates episodes between the actors, 
     CHECK(differ == explorer);
   }
 }
+
+}  // namespace test_scaffolder

@@ -12,6 +12,8 @@
 #include "alloc_counter.hpp"
 #include "pig/train/replay.hpp"
 
+namespace test_replay {
+
 namespace {
 using Spec = pig::train::ReplaySpec<6, 1, 2, 2>;
 using Replay = pig::train::Replay<Spec>;
@@ -178,3 +180,5 @@ TEST_CASE("replay: add and sample allocate nothing") {
   }
   CHECK(scope.count() == 0);
 }
+
+}  // namespace test_replay

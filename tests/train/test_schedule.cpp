@@ -11,6 +11,8 @@
 #include "pig/train/metrics.hpp"
 #include "pig/train/ratio.hpp"
 
+namespace test_schedule {
+
 TEST_CASE("ratio: first call 1, then the exact long-run rate with carry") {
   // Paper: 512 / (64·16) = 0.5 updates per policy step.
   pig::train::Ratio r(0.5);
@@ -52,3 +54,5 @@ TEST_CASE("metrics: JSON lines read back, NaN written as null and counted") {
   CHECK_THROWS_WITH_AS(pig::train::MetricsLog("/nonexistent-dir/x.jsonl"), doctest::Contains("cannot open"),
                        pig::Error);
 }
+
+}  // namespace test_schedule

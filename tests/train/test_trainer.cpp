@@ -18,6 +18,8 @@
 
 #include "pig/train/trainer.hpp"
 
+namespace test_trainer {
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -320,3 +322,5 @@ TEST_CASE("trainer: the PID Lagrangian reads each finished episode's cost and su
   bad.cost_estimator = "max";
   CHECK_THROWS_WITH_AS(TinyTrainer{bad}, doctest::Contains("cost_estimator"), pig::Error);
 }
+
+}  // namespace test_trainer
