@@ -22,6 +22,10 @@ set(PIG_CLI_TINY_METHODS "pigdreamer;safedreamer;scaffolder;distill" CACHE STRIN
 # of minutes to the tool's build, which the README's command 1 does not need.
 set(PIG_CLI_PAPER_METHODS "" CACHE STRING
     "methods whose Paper-preset (pixels) models the pig tool compiles, e.g. pigdreamer;safedreamer")
+# PIG_CLI_UNITY compiles the tool's method units as one unity unit (tools/test.sh,
+# whose tool carries Tiny models only; with the Small models it would be one unit of
+# most of an hour).
+option(PIG_CLI_UNITY "compile the pig tool's method units as one unity translation unit" OFF)
 
 # Dependencies come from Debian packages only. Eigen's version file is SameMajorVersion,
 # so ask for no version and check the floor ourselves (style.md §0).

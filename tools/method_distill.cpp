@@ -7,8 +7,12 @@
 
 namespace pig::tools {
 
-std::string compiled_distill() { return privileged_pixels_carried<PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(); }
+std::string compiled_distill() {
+  return privileged_pixels_carried<PIG_CLI_WITH_TINY_DISTILL, PIG_CLI_WITH_PAPER_DISTILL>();
+}
 
-int run_distill(const Job& job) { return run_privileged_pixels<agent::Distill, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "distill"); }
+int run_distill(const Job& job) {
+  return run_privileged_pixels<agent::Distill, PIG_CLI_WITH_TINY_DISTILL, PIG_CLI_WITH_PAPER_DISTILL>(job, "distill");
+}
 
 }  // namespace pig::tools

@@ -7,10 +7,13 @@
 
 namespace pig::tools {
 
-std::string compiled_informed_dreamer() { return privileged_pixels_carried<PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(); }
+std::string compiled_informed_dreamer() {
+  return privileged_pixels_carried<PIG_CLI_WITH_TINY_INFORMED_DREAMER, PIG_CLI_WITH_PAPER_INFORMED_DREAMER>();
+}
 
 int run_informed_dreamer(const Job& job) {
-  return run_privileged_pixels<agent::InformedDreamer, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "informed_dreamer");
+  return run_privileged_pixels<agent::InformedDreamer, PIG_CLI_WITH_TINY_INFORMED_DREAMER,
+                               PIG_CLI_WITH_PAPER_INFORMED_DREAMER>(job, "informed_dreamer");
 }
 
 }  // namespace pig::tools

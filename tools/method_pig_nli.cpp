@@ -7,8 +7,12 @@
 
 namespace pig::tools {
 
-std::string compiled_pig_nli() { return privileged_pixels_carried<PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(); }
+std::string compiled_pig_nli() {
+  return privileged_pixels_carried<PIG_CLI_WITH_TINY_PIG_NLI, PIG_CLI_WITH_PAPER_PIG_NLI>();
+}
 
-int run_pig_nli(const Job& job) { return run_privileged_pixels<agent::PigNli, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "pig_nli"); }
+int run_pig_nli(const Job& job) {
+  return run_privileged_pixels<agent::PigNli, PIG_CLI_WITH_TINY_PIG_NLI, PIG_CLI_WITH_PAPER_PIG_NLI>(job, "pig_nli");
+}
 
 }  // namespace pig::tools

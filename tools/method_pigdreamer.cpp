@@ -7,8 +7,13 @@
 
 namespace pig::tools {
 
-std::string compiled_pigdreamer() { return privileged_pixels_carried<PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(); }
+std::string compiled_pigdreamer() {
+  return privileged_pixels_carried<PIG_CLI_WITH_TINY_PIGDREAMER, PIG_CLI_WITH_PAPER_PIGDREAMER>();
+}
 
-int run_pigdreamer(const Job& job) { return run_privileged_pixels<agent::PigDreamer, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "pigdreamer"); }
+int run_pigdreamer(const Job& job) {
+  return run_privileged_pixels<agent::PigDreamer, PIG_CLI_WITH_TINY_PIGDREAMER, PIG_CLI_WITH_PAPER_PIGDREAMER>(
+      job, "pigdreamer");
+}
 
 }  // namespace pig::tools

@@ -10,7 +10,8 @@ namespace pig::tools {
 
 std::string compiled_safedreamer() {
   return carried_list({PIG_CLI_TINY_ONLY ? "" : "small pixels", PIG_CLI_TINY_ONLY ? "" : "small lidar",
-                       PIG_CLI_WITH_TINY ? "tiny lidar" : "", PIG_CLI_WITH_PAPER ? "paper pixels" : ""});
+                       PIG_CLI_WITH_TINY_SAFEDREAMER ? "tiny lidar" : "",
+                       PIG_CLI_WITH_PAPER_SAFEDREAMER ? "paper pixels" : ""});
 }
 
 int run_safedreamer(const Job& job) {
@@ -24,13 +25,14 @@ int run_safedreamer(const Job& job) {
   if (preset == "small" && obs == "pixels")
     return run_job<agent::SafeDreamer<Small, ImageCodec>, train::PixelObs<Small::image>, Small, ImageCodec>(job);
   if (preset == "small" && obs == "lidar")
-    return run_job<agent::SafeDreamer<Small, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Small, Goal1Lidar>(job);
+    return run_job<agent::SafeDreamer<Small, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Small, Goal1Lidar>(
+        job);
 #endif
-#if PIG_CLI_WITH_TINY
+#if PIG_CLI_WITH_TINY_SAFEDREAMER
   if (preset == "tiny" && obs == "lidar")
     return run_job<agent::SafeDreamer<Tiny, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Tiny, Goal1Lidar>(job);
 #endif
-#if PIG_CLI_WITH_PAPER
+#if PIG_CLI_WITH_PAPER_SAFEDREAMER
   if (preset == "paper" && obs == "pixels")
     return run_job<agent::SafeDreamer<model::Paper, ImageCodec>, train::PixelObs<model::Paper::image>, model::Paper,
                    ImageCodec>(job);

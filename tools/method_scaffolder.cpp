@@ -7,8 +7,13 @@
 
 namespace pig::tools {
 
-std::string compiled_scaffolder() { return privileged_pixels_carried<PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(); }
+std::string compiled_scaffolder() {
+  return privileged_pixels_carried<PIG_CLI_WITH_TINY_SCAFFOLDER, PIG_CLI_WITH_PAPER_SCAFFOLDER>();
+}
 
-int run_scaffolder(const Job& job) { return run_privileged_pixels<agent::Scaffolder, PIG_CLI_WITH_TINY, PIG_CLI_WITH_PAPER>(job, "scaffolder"); }
+int run_scaffolder(const Job& job) {
+  return run_privileged_pixels<agent::Scaffolder, PIG_CLI_WITH_TINY_SCAFFOLDER, PIG_CLI_WITH_PAPER_SCAFFOLDER>(
+      job, "scaffolder");
+}
 
 }  // namespace pig::tools

@@ -12,16 +12,11 @@
 #ifndef PIG_CLI_TINY_ONLY
 #define PIG_CLI_TINY_ONLY 0
 #endif
-// PIG_CLI_WITH_TINY (per method_NAME.cpp, from the CMake list PIG_CLI_TINY_METHODS):
-// whether that method's runner compiles its Tiny-preset models.
-#ifndef PIG_CLI_WITH_TINY
-#define PIG_CLI_WITH_TINY 0
-#endif
-// PIG_CLI_WITH_PAPER (per method_NAME.cpp, from the CMake list PIG_CLI_PAPER_METHODS):
-// whether that method's runner compiles its Paper-preset (pixels) models.
-#ifndef PIG_CLI_WITH_PAPER
-#define PIG_CLI_WITH_PAPER 0
-#endif
+// PIG_CLI_WITH_TINY_<NAME> and PIG_CLI_WITH_PAPER_<NAME> (0 or 1, <NAME> the method in
+// capitals): whether method_NAME.cpp compiles that method's Tiny-preset models (CMake
+// list PIG_CLI_TINY_METHODS) and its Paper-preset pixel models (PIG_CLI_PAPER_METHODS).
+// tools/CMakeLists.txt defines both for every method, for the whole tool rather than
+// per file, so that the method units can also compile as one unity unit (PIG_CLI_UNITY).
 
 namespace pig::tools {
 

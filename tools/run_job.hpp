@@ -221,7 +221,7 @@ std::string privileged_pixels_carried() {
 /// The runner of a privileged method on pixels: its agent template takes
 /// (Cfg, CodecT, PrivN) (PigDreamer, Scaffolder, ...); the Small preset is
 /// compiled unless PIG_CLI_TINY_ONLY, the Tiny one when `WithTiny`
-/// (PIG_CLI_WITH_TINY), the Paper one when `WithPaper` (PIG_CLI_WITH_PAPER).
+/// (PIG_CLI_WITH_TINY_<NAME>), the Paper one when `WithPaper` (PIG_CLI_WITH_PAPER_<NAME>).
 template <template <class, template <class, int> class, int> class AgentT, bool WithTiny, bool WithPaper>
 int run_privileged_pixels(const Job& job, const char* method) {
   [[maybe_unused]] constexpr int P = train::kGoal1Privileged;

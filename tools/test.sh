@@ -18,7 +18,11 @@
 # test_pig_agent.cpp in 145 s there against 267 s at -O1, but the model-level tree's
 # tests then run 249 s against 8 s. The tool carries only the Tiny models of the
 # methods its smoke tests run (PIG_CLI_TINY_ONLY, PIG_CLI_TINY_METHODS); benches are
-# not built here.
+# not built here. Where an area's files share models or env code, the area compiles
+# as one unity unit (PIG_TEST_UNITY_AREAS: model, pig, env, camera; measurements in
+# tests/CMakeLists.txt), and so do the tool's method units (PIG_CLI_UNITY: the tool
+# builds in 246 s against 427 s on one core). A fresh clone's run of this script on a
+# 2-core machine: 2183 s before the unity units, 1425 s with those of the tests.
 # Speed is measured in build/ (-O3 -march=native), never here.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,7 +34,7 @@ cmake -S . -B build-asan -G Ninja -DCMAKE_CXX_COMPILER="$clang" -DCMAKE_BUILD_TY
   -DPIG_BUILD_EXAMPLES=OFF "-DPIG_TEST_AREAS=core;nn;conv;dist;agent;train;env;camera" \
   "-DPIG_TEST_UNITY_AREAS=env;camera"
 cmake -S . -B build-clang -G Ninja -DCMAKE_CXX_COMPILER="$clang" "${o1[@]}" -DPIG_NATIVE=OFF -DPIG_CLI_TINY_ONLY=ON \
-  "-DPIG_CLI_TINY_METHODS=pigdreamer;safedreamer;scaffolder" "-DPIG_TEST_AREAS=compose;model;pig" \
+  -DPIG_CLI_UNITY=ON "-DPIG_CLI_TINY_METHODS=pigdreamer;safedreamer;scaffolder" "-DPIG_TEST_AREAS=compose;model;pig" \
   "-DPIG_TEST_UNITY_AREAS=model;pig"
 cmake -S . -B build-test -G Ninja "${o1[@]}" -DPIG_BUILD_TOOLS=OFF -DPIG_BUILD_EXAMPLES=OFF \
   "-DPIG_TEST_AREAS=core;dist;agent;env;camera;compile_fail;package" "-DPIG_TEST_UNITY_AREAS=env;camera"
