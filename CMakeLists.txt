@@ -23,8 +23,9 @@ set(PIG_CLI_TINY_METHODS "pigdreamer;safedreamer;scaffolder;distill" CACHE STRIN
 set(PIG_CLI_PAPER_METHODS "" CACHE STRING
     "methods whose Paper-preset (pixels) models the pig tool compiles, e.g. pigdreamer;safedreamer")
 # PIG_CLI_UNITY compiles the tool's method units as one unity unit (tools/test.sh,
-# whose tool carries Tiny models only; with the Small models it would be one unit of
-# most of an hour).
+# whose tool carries Tiny models only). Off by default: with the Small models of every
+# method that one unit would hold the whole tool's compile, which separate units
+# spread over the cores.
 option(PIG_CLI_UNITY "compile the pig tool's method units as one unity translation unit" OFF)
 
 # Dependencies come from Debian packages only. Eigen's version file is SameMajorVersion,
