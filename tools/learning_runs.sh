@@ -6,7 +6,7 @@
 #   bash tools/learning_runs.sh sd-lidar-mu5e-8 the same with mu_0 = 5e-8, between the two
 #   bash tools/learning_runs.sh sd-lidar-growth the default mu_0 with mu growing 1e-3 per update (not 1e-5)
 #   bash tools/learning_runs.sh sd-pixels       SafeDreamer from pixels, mu_0 = 5e-8 (60k steps)
-#   bash tools/learning_runs.sh pig-vs-sd-pixels PIGDreamer and SafeDreamer from pixels, 3 seeds each
+#   bash tools/learning_runs.sh pig-vs-sd-pixels PIGDreamer and SafeDreamer from pixels, 3 seeds each (60k steps)
 #
 # Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
 # Runs resume where they stopped when started again (pig train --resume).
@@ -68,12 +68,19 @@ case "${1:-}" in
       --title "SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 (seed 0)"
     ;;
   pig-vs-sd-pixels)
+    # The sd-pixels budget and mu_0 for both methods, so that sd-pixels-s0 is SafeDreamer's seed 0:
+    # 60k env steps are ~8 h of one core for SafeDreamer here (PIGDreamer ~30% more), where the
+    # 200k of the paper's curves would be ~29 h per run. Seed 0 of both first, so that a partial
+    # comparison pairs seeds.
     for seed in 0 1 2; do
-      train pig-pixels pigdreamer pixels 200000 "$seed"
-      train sd-pixels safedreamer pixels 200000 "$seed"
+      train pig-pixels pigdreamer pixels 60000 "$seed" --penalty-init 5e-8
+      train sd-pixels safedreamer pixels 60000 "$seed" --penalty-init 5e-8
     done
-    $pig plot runs/pig-pixels-s{0,1,2} runs/sd-pixels-s{0,1,2} --out docs/results/pig-vs-sd-pixels.png \
-      --cost-limit 25 --multiplier --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, pixels"
+    $pig plot runs/pig-pixels-s{0,1,2} runs/sd-pixels-s{0,1,2} \
+      --label PIGDreamer --label PIGDreamer --label PIGDreamer \
+      --label SafeDreamer --label SafeDreamer --label SafeDreamer \
+      --out docs/results/pig-vs-sd-pixels.png --cost-limit 25 --multiplier \
+      --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 (3 seeds)"
     ;;
   *)
     echo "usage: $0 sd-lidar|sd-lidar-mu|sd-lidar-mu5e-8|sd-lidar-growth|sd-pixels|pig-vs-sd-pixels" >&2
