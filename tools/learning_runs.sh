@@ -25,6 +25,11 @@ train() {  # name method obs steps seed [extra pig train flags]
     --out "$out" "${resume[@]}" "${@:6}"
 }
 
+pixels() {  # name method seed: the pixel runs' one budget and mu_0, so that runs/sd-pixels-s0 is also
+  # pig-vs-sd-pixels' SafeDreamer seed 0 (a different config would be refused in that directory)
+  train "$1" "$2" pixels 60000 "$3" --penalty-init 5e-8
+}
+
 committed() {  # name: runs/<name>-s0 from the metrics and config committed in docs/results/
   local dir=runs/$1-s0
   [ -f "$dir/metrics.jsonl" ] && return 0
@@ -63,18 +68,18 @@ case "${1:-}" in
       --title "SafeDreamer, SafetyPointGoal1, small preset, lidar, mu_0 = 5e-9 (seed 0)"
     ;;
   sd-pixels)
-    train sd-pixels safedreamer pixels 60000 0 --penalty-init 5e-8
+    pixels sd-pixels safedreamer 0
     $pig plot runs/sd-pixels-s0 --out docs/results/sd-pixels.png --cost-limit 25 --multiplier \
       --title "SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 (seed 0)"
     ;;
   pig-vs-sd-pixels)
-    # The sd-pixels budget and mu_0 for both methods, so that sd-pixels-s0 is SafeDreamer's seed 0:
+    # The sd-pixels budget and mu_0 for both methods (pixels()):
     # 60k env steps are ~8 h of one core for SafeDreamer here (PIGDreamer ~30% more), where the
     # 200k of the paper's curves would be ~29 h per run. Seed 0 of both first, so that a partial
     # comparison pairs seeds.
     for seed in 0 1 2; do
-      train pig-pixels pigdreamer pixels 60000 "$seed" --penalty-init 5e-8
-      train sd-pixels safedreamer pixels 60000 "$seed" --penalty-init 5e-8
+      pixels pig-pixels pigdreamer "$seed"
+      pixels sd-pixels safedreamer "$seed"
     done
     $pig plot runs/pig-pixels-s{0,1,2} runs/sd-pixels-s{0,1,2} \
       --label PIGDreamer --label PIGDreamer --label PIGDreamer \
