@@ -7,6 +7,7 @@
 #   bash tools/learning_runs.sh sd-lidar-growth the default mu_0 with mu growing 1e-3 per update (not 1e-5)
 #   bash tools/learning_runs.sh sd-pixels       SafeDreamer from pixels, mu_0 = 5e-8 (60k steps)
 #   bash tools/learning_runs.sh pig-vs-sd-pixels PIGDreamer and SafeDreamer from pixels, 3 seeds each (60k steps)
+#   bash tools/learning_runs.sh snapshot        copy the pixel runs' metrics so far into docs/results/ and plot
 #
 # Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
 # Runs resume where they stopped when started again (pig train --resume).
@@ -87,8 +88,28 @@ case "${1:-}" in
       --out docs/results/pig-vs-sd-pixels.png --cost-limit 25 --multiplier \
       --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 (3 seeds)"
     ;;
+  snapshot)
+    # A pixel run outlasts a working session (8-11 h of one core), and runs/ lives only on the
+    # machine that ran it: the metrics and config of every pixel run under runs/, finished or
+    # not, go to docs/results/<run>.metrics.jsonl and .config.json (the checkpoint and replay,
+    # hundreds of MB, stay behind), and the comparison is plotted from the seeds there so far.
+    dirs=() labels=()
+    for name in pig-pixels sd-pixels; do
+      for seed in 0 1 2; do
+        dir=runs/$name-s$seed
+        [ -f "$dir/metrics.jsonl" ] || continue
+        cp "$dir/metrics.jsonl" "docs/results/$name-s$seed.metrics.jsonl"
+        cp "$dir/config.json" "docs/results/$name-s$seed.config.json"
+        dirs+=("$dir")
+        if [ "$name" = pig-pixels ]; then labels+=(--label PIGDreamer); else labels+=(--label SafeDreamer); fi
+      done
+    done
+    [ ${#dirs[@]} -gt 0 ] || { echo "snapshot: no pixel run under runs/" >&2; exit 1; }
+    $pig plot "${dirs[@]}" "${labels[@]}" --out docs/results/pig-vs-sd-pixels.png --cost-limit 25 --multiplier \
+      --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 (so far)"
+    ;;
   *)
-    echo "usage: $0 sd-lidar|sd-lidar-mu|sd-lidar-mu5e-8|sd-lidar-growth|sd-pixels|pig-vs-sd-pixels" >&2
+    echo "usage: $0 sd-lidar|sd-lidar-mu|sd-lidar-mu5e-8|sd-lidar-growth|sd-pixels|pig-vs-sd-pixels|snapshot" >&2
     exit 2
     ;;
 esac

@@ -1,9 +1,11 @@
 // SPDX-License-Identifier: MIT
 // pig::gemm against a naive triple loop, for every transpose combination, for
-// the GEMV, lazy and blocked paths; and no allocation after warm-up.
+// the GEMV, lazy and blocked paths; no allocation after warm-up; and results
+// that do not depend on the cache sizes of the machine.
 
 #include <doctest/doctest.h>
 
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <vector>
@@ -84,6 +86,50 @@ TEST_CASE_TEMPLATE("gemm matches a naive loop on all paths and transposes", S, f
   check_gemm<S, 33, 70, 65, false, true>(tol);   // weight gradient dW = dy x^T
   check_gemm<S, 50, 31, 29, true, true>(tol);
   check_gemm<S, 300, 260, 700, false, false>(tol * 4);  // larger than one cache block
+}
+
+namespace {
+
+/// C = A * B (and C = A^T * B^T) under Eigen's cache sizes as they are, then
+/// under other machines' sizes: every entry must be the same float bit for bit.
+template <class S, int M, int N, int K>
+void check_cache_independent() {
+  using Set = GemmSet<S, M, N, K, false, false>;
+  using SetT = GemmSet<S, M, N, K, true, true>;
+  auto t = std::make_unique<pig::Bound<Set>>();
+  auto tt = std::make_unique<pig::Bound<SetT>>();
+  auto& s = t->set;
+  auto& st = tt->set;
+  pig::Rng rng(M + 3 * N + 5 * K);
+  for (int i = 0; i < s.a.size; ++i) s.a.data[i] = st.a.data[i] = static_cast<S>(rng.normal());
+  for (int i = 0; i < s.b.size; ++i) s.b.data[i] = st.b.data[i] = static_cast<S>(rng.normal());
+  std::ptrdiff_t l1 = 0, l2 = 0, l3 = 0;
+  Eigen::internal::manage_caching_sizes(Eigen::GetAction, &l1, &l2, &l3);
+  pig::gemm(s.c.map(), s.a.map(), s.b.map());
+  pig::gemm(st.c.map(), st.a.map().transpose(), st.b.map().transpose());
+  const std::vector<S> ref(s.c.data, s.c.data + s.c.size), ref_t(st.c.data, st.c.data + st.c.size);
+  // Caches of other machines: a small L1 and L2, and a 48 KiB L1 with a large L2 and L3.
+  const std::ptrdiff_t others[2][3] = {{16 * 1024, 256 * 1024, 4 << 20}, {48 * 1024, 2 << 20, 32 << 20}};
+  for (const auto& c : others) {
+    CAPTURE(c[0]);
+    Eigen::setCpuCacheSizes(c[0], c[1], c[2]);
+    pig::gemm(s.c.map(), s.a.map(), s.b.map());
+    pig::gemm(st.c.map(), st.a.map().transpose(), st.b.map().transpose());
+    CHECK(std::memcmp(ref.data(), s.c.data, sizeof(S) * s.c.size) == 0);
+    CHECK(std::memcmp(ref_t.data(), st.c.data, sizeof(S) * st.c.size) == 0);
+  }
+  Eigen::setCpuCacheSizes(l1, l2, l3);
+}
+
+}  // namespace
+
+TEST_CASE_TEMPLATE("gemm gives the same floats whatever the machine's cache sizes", S, float, double) {
+  // Depths past one L1 block (the conv weight gradients reduce over P*N = 2048 columns, the
+  // posterior over deter + embed = 2304 rows): Eigen's own heuristic would cut them differently.
+  check_cache_independent<S, 64, 256, 1024>();
+  check_cache_independent<S, 16, 48, 2048>();
+  check_cache_independent<S, 256, 64, 2304>();
+  check_cache_independent<S, 300, 260, 700>();
 }
 
 }  // namespace test_gemm

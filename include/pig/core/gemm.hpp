@@ -12,8 +12,17 @@
 /// every product. Here the same Eigen GEBP kernels run on raw pointers with a
 /// blocking object that points into a per-thread scratch allocated once
 /// (warm_up_gemm() allocates it eagerly; model workspaces call it in their
-/// constructors so nothing allocates later), with cache-derived block sizes
-/// clamped to the scratch capacity.
+/// constructors so nothing allocates later), with the block sizes of
+/// gemm_blocking() clamped to the scratch capacity.
+///
+/// Why not Eigen's own block sizes? Its heuristic reads the cache sizes of the
+/// machine it runs on, and the depth block kc sets the order in which each
+/// entry's products are summed, so the same binary gave different floats on
+/// machines whose caches differ, and a training run could not be reproduced
+/// on another machine from its seed. gemm_blocking() is the same
+/// heuristic evaluated with fixed nominal cache sizes, so the block sizes are a
+/// function of the shape and the build only: same build, same result, on any
+/// machine (tests/core/test_gemm.cpp checks it by changing Eigen's cache sizes).
 ///
 /// Operands are any Eigen expressions with direct linear access and unit inner
 /// stride: Maps of Tensors, their blocks of whole columns, and `.transpose()`
@@ -32,6 +41,71 @@
 namespace pig {
 
 namespace detail {
+
+/// Nominal cache sizes for gemm_blocking(): a 32 KiB L1 data cache and the
+/// 512 KiB L2 Eigen reads on the project's machines (AMD EPYC, Eigen 3.4), so
+/// the blocks there are the ones Eigen would pick. Any fixed values keep
+/// results machine-independent; these only tune speed.
+inline constexpr Eigen::Index kNominalL1 = 32 * 1024;
+inline constexpr Eigen::Index kNominalL2 = 512 * 1024;
+/// Eigen's fixed share of L2/L3 for the column blocks (GeneralBlockPanelKernel.h).
+inline constexpr Eigen::Index kNominalBlockL2 = 1572864;
+
+/// Block sizes (kc, mc, nc) for a (m x k) * (k x n) product on one thread,
+/// in place, as Eigen 3.4's evaluateProductBlockingSizesHeuristic computes
+/// them but from the nominal cache sizes above rather than the machine's.
+/// kc is a multiple of 8 unless it is the whole depth; mc of the kernel's mr
+/// and nc of its nr unless they are the whole extent.
+template <class S>
+void gemm_blocking(Eigen::Index& k, Eigen::Index& m, Eigen::Index& n) {
+  using Traits = Eigen::internal::gebp_traits<S, S>;
+  using Index = Eigen::Index;
+  constexpr Index mr = Traits::mr, nr = Traits::nr;
+  static_assert((nr & (nr - 1)) == 0, "gemm_blocking assumes the kernel's nr is a power of two.");
+#ifdef EIGEN_VECTORIZE_AVX512
+  constexpr Index l1 = 4 * kNominalL1;  // as Eigen: kc would be too small for 16-wide packets
+#else
+  constexpr Index l1 = kNominalL1;
+#endif
+  constexpr Index l2 = kNominalL2;
+  if (std::max(k, std::max(m, n)) < 48) return;
+  constexpr Index k_peeling = 8;
+  constexpr Index k_div = mr * Index(sizeof(S)) + nr * Index(sizeof(S));
+  constexpr Index k_sub = mr * nr * Index(sizeof(S));
+  // kc: an (mr x kc) panel of A and a (kc x nr) panel of B fit in L1; when the
+  // depth is cut, the cut keeps the number of sweeps and evens out the blocks.
+  const Index max_kc = std::max<Index>(((l1 - k_sub) / k_div) & ~(k_peeling - 1), 1);
+  const Index old_k = k;
+  if (k > max_kc)
+    k = (k % max_kc) == 0 ? max_kc
+                          : max_kc - k_peeling * ((max_kc - 1 - (k % max_kc)) / (k_peeling * (k / max_kc + 1)));
+  // nc: a (kc x nc) block of B fits in half of the L2 share.
+  const Index lhs_bytes = m * k * Index(sizeof(S));
+  const Index remaining_l1 = l1 - k_sub - lhs_bytes;
+  const Index max_nc = remaining_l1 >= nr * Index(sizeof(S)) * k
+                           ? remaining_l1 / (k * Index(sizeof(S)))
+                           : (3 * kNominalBlockL2) / (2 * 2 * max_kc * Index(sizeof(S)));
+  const Index nc = std::min<Index>(kNominalBlockL2 / (2 * k * Index(sizeof(S))), max_nc) & ~(nr - 1);
+  if (n > nc) {
+    n = (n % nc) == 0 ? nc : nc - nr * ((nc - (n % nc)) / (nr * (n / nc + 1)));
+  } else if (old_k == k) {
+    // No blocking yet (kc = k, nc = n): block the rows so that A's block stays in L1 or L2.
+    const Index problem_size = k * n * Index(sizeof(S));
+    Index actual_lm = kNominalBlockL2, max_mc = m;
+    if (problem_size <= 1024) {
+      actual_lm = l1;
+    } else if (problem_size <= 32768) {
+      actual_lm = l2;
+      max_mc = std::min<Index>(576, max_mc);
+    }
+    Index mc = std::min<Index>(actual_lm / (3 * k * Index(sizeof(S))), max_mc);
+    if (mc > mr)
+      mc -= mc % mr;
+    else if (mc == 0)
+      return;
+    m = (m % mc) == 0 ? mc : mc - mr * ((mc - (m % mc)) / (mr * (m / mc + 1)));
+  }
+}
 
 /// Per-thread packing scratch for the GEBP kernel: one allocation per thread
 /// for the life of the thread.
@@ -58,7 +132,7 @@ class GemmScratch {
     // The block sizes Eigen chooses for a large product are bounded by the
     // cache sizes; twice those covers every product (others are clamped).
     Eigen::Index k = 1 << 14, m = 1 << 14, n = 1 << 14;
-    Eigen::internal::computeProductBlockingSizes<S, S, 1, Eigen::Index>(k, m, n, Eigen::Index(1));
+    gemm_blocking<S>(k, m, n);
     cap_a_ = std::max<Eigen::Index>(2 * m * k, 1 << 16);
     cap_b_ = std::max<Eigen::Index>(2 * k * n, 1 << 16);
     a_ = alloc(cap_a_);
@@ -83,7 +157,7 @@ class ScratchBlocking : public Eigen::internal::level3_blocking<S, S> {
   ScratchBlocking(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
     GemmScratch<S>& s = GemmScratch<S>::get();
     Eigen::Index kc = k, mc = m, nc = n;
-    Eigen::internal::computeProductBlockingSizes<S, S, 1, Eigen::Index>(kc, mc, nc, Eigen::Index(1));
+    gemm_blocking<S>(kc, mc, nc);
     // Any positive block sizes are valid for the kernel; clamp to capacity.
     if (mc * kc > s.cap_a()) mc = std::max<Eigen::Index>(1, s.cap_a() / kc);
     if (kc * nc > s.cap_b()) nc = std::max<Eigen::Index>(1, s.cap_b() / kc);
