@@ -122,6 +122,14 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
                    --eval-every 600 --eval-episodes 1 --log-every 200 --seed 1 --quiet --out ${cli_run})
   set_tests_properties("cli: train tiny lidar" PROPERTIES FIXTURES_REQUIRED pig_cli_clean FIXTURES_SETUP pig_cli_run
                        PASS_REGULAR_EXPRESSION "finished at 1200/1200")
+  # Under ctest stderr is a pipe: the progress comes as whole lines (no carriage returns),
+  # the last one at the end of the run.
+  add_test(NAME "cli: progress into a pipe is whole lines"
+           COMMAND ${cli_pig} train --method safedreamer --preset tiny --obs lidar --steps 1100 --train-ratio 10
+                   --eval-every 0 --log-every 500 --seed 2 --out ${CMAKE_CURRENT_BINARY_DIR}/data_cli/progress)
+  set_tests_properties("cli: progress into a pipe is whole lines" PROPERTIES FIXTURES_REQUIRED pig_cli_clean
+                       PASS_REGULAR_EXPRESSION "\n  1100/1100 env steps 100.0%[^\n]* updates [^\n]*lambda [^\n]*\n"
+                       FAIL_REGULAR_EXPRESSION "\r")
   add_test(NAME "cli: eval" COMMAND ${cli_pig} eval --run ${cli_run} --episodes 2 --seed 3)
   set_tests_properties("cli: eval" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "return .* \\+- ")
   add_test(NAME "cli: plot" COMMAND ${cli_pig} plot ${cli_run} --out ${cli_run}/curves.png --cost-limit 2)

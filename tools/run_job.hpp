@@ -18,6 +18,8 @@
 #include <string>
 #include <utility>
 
+#include <unistd.h>
+
 #include "commands.hpp"
 #include "methods.hpp"
 #include "pig/deploy/controller.hpp"
@@ -73,7 +75,12 @@ int train_with(const TrainOptions& o) {
   const auto t0 = Clock::now();
   const std::int64_t start_steps = tr.env_steps();
   const std::int64_t start_updates = tr.updates();  // the rates below are this process's, also after --resume
-  auto last_print = t0 - std::chrono::seconds(10);
+  // On a terminal the line is redrawn in place twice a second; into a file or a
+  // pipe (nohup, CI logs) carriage returns would pile a whole run onto one line,
+  // so there each update is a line of its own, every 30 s.
+  const bool terminal = isatty(fileno(stderr)) == 1;
+  const auto print_every = terminal ? std::chrono::milliseconds(500) : std::chrono::milliseconds(30000);
+  auto last_print = t0 - print_every;
   std::deque<std::pair<Clock::time_point, std::int64_t>> window{{t0, start_steps}};
   bool in_prefill = true;
   const bool live = !o.quiet;
@@ -84,7 +91,7 @@ int train_with(const TrainOptions& o) {
   tr.on_progress = [&](const train::Progress& p) {
     if (!live) return;
     const auto now = Clock::now();
-    if (now - last_print < std::chrono::milliseconds(500) && p.env_steps < p.total_steps) return;
+    if (now - last_print < print_every && p.env_steps < p.total_steps) return;
     last_print = now;
     // Rate over the last ~30 s of the current phase: the prefill runs thousands
     // of times faster than training, so the run's average would promise far too
@@ -100,10 +107,11 @@ int train_with(const TrainOptions& o) {
     const double eta = rate > 0 ? double(p.total_steps - p.env_steps) / rate : -1;
     char ep[96] = "no episode yet";
     if (p.has_episode) std::snprintf(ep, sizeof ep, "last ep return %.2f cost %.0f", p.last_return, p.last_cost);
-    std::fprintf(stderr, "\r  %lld/%lld env steps %5.1f%%  %.1f steps/s  ETA %s  %s%lld updates  %s  lambda %.3g   ",
-                 static_cast<long long>(p.env_steps), static_cast<long long>(p.total_steps),
+    std::fprintf(stderr, "%s  %lld/%lld env steps %5.1f%%  %.1f steps/s  ETA %s  %s%lld updates  %s  lambda %.3g%s",
+                 terminal ? "\r" : "", static_cast<long long>(p.env_steps), static_cast<long long>(p.total_steps),
                  100.0 * double(p.env_steps) / double(p.total_steps), rate, clock_text(eta).c_str(),
-                 p.prefilling ? "prefill  " : "", static_cast<long long>(p.updates), ep, p.lambda);
+                 p.prefilling ? "prefill  " : "", static_cast<long long>(p.updates), ep, p.lambda,
+                 terminal ? "   " : "\n");
     std::fflush(stderr);
   };
   std::signal(SIGINT, pig_on_signal);
@@ -112,7 +120,7 @@ int train_with(const TrainOptions& o) {
   std::signal(SIGINT, SIG_DFL);
   std::signal(SIGTERM, SIG_DFL);
   const double el = std::chrono::duration<double>(Clock::now() - t0).count();
-  if (live) std::fputc('\n', stderr);
+  if (live && terminal) std::fputc('\n', stderr);
   const train::Progress p = tr.progress();
   std::printf("pig train: %s at %lld/%lld env steps after %s (%.1f env steps/s, %lld updates, %.2f updates/s)\n",
               end == train::RunEnd::Stopped ? "stopped by signal, checkpoint saved" : "finished",
