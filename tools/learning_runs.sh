@@ -31,6 +31,19 @@ pixels() {  # name method seed: the pixel runs' one budget and mu_0, so that run
   train "$1" "$2" pixels 60000 "$3" --penalty-init 5e-8
 }
 
+plot_pixels() {  # title note: docs/results/pig-vs-sd-pixels.png from the pixel runs under runs/,
+  # PIGDreamer's seeds and SafeDreamer's each averaged under one label
+  local dirs=() labels=() dir
+  for dir in runs/{pig,sd}-pixels-s{0,1,2}; do
+    [ -f "$dir/metrics.jsonl" ] || continue
+    dirs+=("$dir")
+    case "$dir" in runs/pig-*) labels+=(--label PIGDreamer) ;; *) labels+=(--label SafeDreamer) ;; esac
+  done
+  [ ${#dirs[@]} -gt 0 ] || { echo "$0: no pixel run under runs/" >&2; exit 1; }
+  $pig plot "${dirs[@]}" "${labels[@]}" --out docs/results/pig-vs-sd-pixels.png --cost-limit 25 --multiplier \
+    --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 ($1)"
+}
+
 committed() {  # name: runs/<name>-s0 from the metrics and config committed in docs/results/
   local dir=runs/$1-s0
   [ -f "$dir/metrics.jsonl" ] && return 0
@@ -82,31 +95,19 @@ case "${1:-}" in
       pixels pig-pixels pigdreamer "$seed"
       pixels sd-pixels safedreamer "$seed"
     done
-    $pig plot runs/pig-pixels-s{0,1,2} runs/sd-pixels-s{0,1,2} \
-      --label PIGDreamer --label PIGDreamer --label PIGDreamer \
-      --label SafeDreamer --label SafeDreamer --label SafeDreamer \
-      --out docs/results/pig-vs-sd-pixels.png --cost-limit 25 --multiplier \
-      --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 (3 seeds)"
+    plot_pixels "3 seeds"
     ;;
   snapshot)
     # A pixel run outlasts a working session (8-11 h of one core), and runs/ lives only on the
     # machine that ran it: the metrics and config of every pixel run under runs/, finished or
     # not, go to docs/results/<run>.metrics.jsonl and .config.json (the checkpoint and replay,
     # hundreds of MB, stay behind), and the comparison is plotted from the seeds there so far.
-    dirs=() labels=()
-    for name in pig-pixels sd-pixels; do
-      for seed in 0 1 2; do
-        dir=runs/$name-s$seed
-        [ -f "$dir/metrics.jsonl" ] || continue
-        cp "$dir/metrics.jsonl" "docs/results/$name-s$seed.metrics.jsonl"
-        cp "$dir/config.json" "docs/results/$name-s$seed.config.json"
-        dirs+=("$dir")
-        if [ "$name" = pig-pixels ]; then labels+=(--label PIGDreamer); else labels+=(--label SafeDreamer); fi
-      done
+    for dir in runs/{pig,sd}-pixels-s{0,1,2}; do
+      [ -f "$dir/metrics.jsonl" ] || continue
+      cp "$dir/metrics.jsonl" "docs/results/${dir#runs/}.metrics.jsonl"
+      cp "$dir/config.json" "docs/results/${dir#runs/}.config.json"
     done
-    [ ${#dirs[@]} -gt 0 ] || { echo "snapshot: no pixel run under runs/" >&2; exit 1; }
-    $pig plot "${dirs[@]}" "${labels[@]}" --out docs/results/pig-vs-sd-pixels.png --cost-limit 25 --multiplier \
-      --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 (so far)"
+    plot_pixels "so far"
     ;;
   *)
     echo "usage: $0 sd-lidar|sd-lidar-mu|sd-lidar-mu5e-8|sd-lidar-growth|sd-pixels|pig-vs-sd-pixels|snapshot" >&2
