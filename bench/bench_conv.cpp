@@ -1,10 +1,13 @@
 // SPDX-License-Identifier: MIT
 // The image encoder and decoder chains of algo.md §2 at the sizes the model
 // uses (64x64x3, depth 16: stages 16/32/64/128; decoder from a 512 feature),
-// forward alone and forward + backward. FLOPS counts the GEMM work only
-// (2 flops per multiply-add of every conv / linear product; LN, SiLU, im2col
-// and col2im are the overhead the rate absorbs), so it compares directly with
-// BM_GemmPeak.
+// forward alone and forward + backward, and each inner layer of the two
+// chains in both of its forms (BM_Conv/<layer>/<im2col|winograd>/..., conv2d.hpp).
+// FLOPS counts the direct convolution's GEMM work (2 flops per multiply-add of
+// every conv / linear product, as im2col computes it; LN, SiLU, im2col and
+// col2im are the overhead the rate absorbs). The Winograd form does 9/16 of
+// that work, so its layers' rates are effective rates that compare as speeds
+// and can exceed BM_GemmPeak.
 
 #include <benchmark/benchmark.h>
 
@@ -13,6 +16,8 @@
 #include "bench_util.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"
+#include "pig/nn/conv2d.hpp"
+#include "pig/nn/conv_transpose2d.hpp"
 #include "pig/nn/image_decoder.hpp"
 #include "pig/nn/image_encoder.hpp"
 
@@ -146,5 +151,83 @@ BENCHMARK(BM_DecoderForwardBackward<1>)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_DecoderForwardBackward<64>)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DecoderForwardBackward<256>)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DecoderForwardBackward<1024>)->Unit(benchmark::kMillisecond);
+
+/// One layer L over a batch of B: x, y and their gradients, parameters and scratch.
+template <class L, int B>
+struct LayerBench {
+  pig::Bound<typename L::Params> p;
+  pig::Bound<typename L::Grads> g;
+  pig::Bound<typename L::template Workspace<B>> ws;
+  pig::Bound<Batch<L::in_size, B>> in;    // x, dx
+  pig::Bound<Batch<L::out_size, B>> out;  // y, dy
+  LayerBench() {
+    pig::Rng rng(3);
+    L::init(p.set, rng);
+    for (int i = 0; i < in.set.x.size; ++i) in.set.x.data[i] = S(rng.uniform(-1, 1));
+    for (int i = 0; i < out.set.dx.size; ++i) out.set.dx.data[i] = S(rng.uniform(-1, 1));
+  }
+  void forward() { L::forward(p.set, in.set.x.map(), out.set.x.map(), ws.set); }
+  void backward() { L::backward(p.set, in.set.x.map(), out.set.dx.map(), in.set.dx.map(), g.set, ws.set); }
+};
+
+/// Multiply-adds of the direct form of one layer per image: 16 Cin Cout per
+/// pixel of its low-resolution side (a conv's output, a transposed conv's input).
+template <class L>
+constexpr double layer_macs() {
+  constexpr int lo = L::in_size / L::in_channels < L::out_size / L::out_channels ? L::in_size / L::in_channels
+                                                                                   : L::out_size / L::out_channels;
+  return 16.0 * L::in_channels * L::out_channels * lo;
+}
+
+template <class L, int B>
+void BM_ConvLayerForward(benchmark::State& state) {
+  auto b = std::make_unique<LayerBench<L, B>>();
+  pig::bench::run(state, 2 * layer_macs<L>() * B, [&] { b->forward(); });
+}
+template <class L, int B>
+void BM_ConvLayerForwardBackward(benchmark::State& state) {
+  auto b = std::make_unique<LayerBench<L, B>>();
+  pig::bench::run(state, 6 * layer_macs<L>() * B, [&] {
+    b->forward();
+    b->backward();
+  });
+}
+
+using pig::nn::ConvAlgo;
+// The Small encoder's stages 1-3 and decoder's stages 0-2 (stage 0 of the
+// encoder and the decoder's last stage have 3 image channels and stay on im2col).
+template <ConvAlgo A>
+using Enc1 = pig::nn::Conv2D<S, 32, 32, 16, 32, A>;
+template <ConvAlgo A>
+using Enc2 = pig::nn::Conv2D<S, 16, 16, 32, 64, A>;
+template <ConvAlgo A>
+using Enc3 = pig::nn::Conv2D<S, 8, 8, 64, 128, A>;
+template <ConvAlgo A>
+using Dec0 = pig::nn::ConvTranspose2D<S, 4, 4, 128, 64, false, A>;
+template <ConvAlgo A>
+using Dec1 = pig::nn::ConvTranspose2D<S, 8, 8, 64, 32, false, A>;
+template <ConvAlgo A>
+using Dec2 = pig::nn::ConvTranspose2D<S, 16, 16, 32, 16, false, A>;
+
+#define PIG_BENCH_CONV_LAYER(Layer, name)                                                                             \
+  BENCHMARK(BM_ConvLayerForwardBackward<Layer<ConvAlgo::Im2col>, 1024>)                                               \
+      ->Name("BM_Conv/" name "/im2col/train1024")                                                                     \
+      ->Unit(benchmark::kMillisecond);                                                                                \
+  BENCHMARK(BM_ConvLayerForwardBackward<Layer<ConvAlgo::Winograd>, 1024>)                                             \
+      ->Name("BM_Conv/" name "/winograd/train1024")                                                                   \
+      ->Unit(benchmark::kMillisecond);                                                                                \
+  BENCHMARK(BM_ConvLayerForward<Layer<ConvAlgo::Im2col>, 1>)                                                          \
+      ->Name("BM_Conv/" name "/im2col/forward1")                                                                      \
+      ->Unit(benchmark::kMicrosecond);                                                                                \
+  BENCHMARK(BM_ConvLayerForward<Layer<ConvAlgo::Winograd>, 1>)                                                        \
+      ->Name("BM_Conv/" name "/winograd/forward1")                                                                    \
+      ->Unit(benchmark::kMicrosecond)
+
+PIG_BENCH_CONV_LAYER(Enc1, "enc1_32x32x16-32");
+PIG_BENCH_CONV_LAYER(Enc2, "enc2_16x16x32-64");
+PIG_BENCH_CONV_LAYER(Enc3, "enc3_8x8x64-128");
+PIG_BENCH_CONV_LAYER(Dec0, "dec0_4x4x128-64");
+PIG_BENCH_CONV_LAYER(Dec1, "dec1_8x8x64-32");
+PIG_BENCH_CONV_LAYER(Dec2, "dec2_16x16x32-16");
 
 }  // namespace

@@ -17,7 +17,8 @@
 //
 // FLOPS counts only the GEMM work, analytically from the preset: a matmul of
 // (M x K)(K x N) is 2·M·N·K; a convolution (transposed or not) is its im2col
-// GEMM, 2·out_pixels·cout·k²·cin. A layer's backward is one GEMM for the weight
+// GEMM, 2·out_pixels·cout·k²·cin (the direct form's work: the layers that run in
+// Winograd form do 9/16 of it, conv2d.hpp, so FLOPS there is an effective rate). A layer's backward is one GEMM for the weight
 // gradient and one for the input gradient, each the size of the forward, so
 // 2x forward, minus whichever of the two is skipped (the encoder's first
 // layer has no input gradient; imagination needs activation gradients only

@@ -2,7 +2,8 @@
 #pragma once
 // Analytic GEMM FLOP counts of a preset's model updates (bench_model.cpp,
 // bench_methods.cpp): Flops<Preset>. A matmul of (M x K)(K x N) is 2·M·N·K; a convolution
-// (transposed or not) is its im2col GEMM, 2·out_pixels·cout·k²·cin. A layer's
+// (transposed or not) is its im2col GEMM, 2·out_pixels·cout·k²·cin (the direct
+// form's work; a layer in Winograd form, conv2d.hpp, does 9/16 of it). A layer's
 // backward is one GEMM for the weight gradient and one for the input gradient,
 // each the size of the forward, minus whichever of the two is skipped.
 // Elementwise work is not counted: FLOPS is a lower bound on the useful rate.

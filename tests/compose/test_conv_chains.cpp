@@ -161,6 +161,10 @@ TEST_CASE("image_encoder: forward matches the chain of naive references") {
   SUBCASE("16x16x3, depth 4, batch 1 (double)") { check_encoder_forward<double, 4, 16, 1>(1e-12); }
   SUBCASE("64x64x3, depth 2, batch 1 (double)") { check_encoder_forward<double, 2, 64, 1>(1e-12); }
   SUBCASE("64x64x3, depth 2, batch 3 (float)") { check_encoder_forward<float, 2, 64, 3>(2e-4); }
+  SUBCASE("16x16x3, depth 8, batch 4 (double; stage 1 in Winograd form)") {
+    static_assert(pig::nn::ImageEncoder<double, 8, 16>::Stage<1>::Conv::winograd<4>, "stage 1 must run Winograd");
+    check_encoder_forward<double, 8, 16, 4>(1e-12);
+  }
 }
 
 TEST_CASE("image_decoder: forward matches the chain of naive references") {
@@ -170,17 +174,22 @@ TEST_CASE("image_decoder: forward matches the chain of naive references") {
   SUBCASE("16x16x3, depth 4, batch 1 (double)") { check_decoder_forward<double, 4, 10, 16, 1>(1e-12); }
   SUBCASE("64x64x3, depth 2, batch 1 (double)") { check_decoder_forward<double, 2, 24, 64, 1>(1e-12); }
   SUBCASE("64x64x3, depth 2, batch 3 (float)") { check_decoder_forward<float, 2, 24, 64, 3>(2e-4); }
+  SUBCASE("16x16x3, depth 8, batch 4 (double; stage 0 in Winograd form)") {
+    static_assert(pig::nn::ImageDecoder<double, 8, 10, 16>::Stage<0>::Conv::winograd<4>, "stage 0 must run Winograd");
+    check_decoder_forward<double, 8, 10, 16, 4>(1e-12);
+  }
 }
 
-TEST_CASE("image_encoder: backward matches central differences (double, 16x16x3, depth 4)") {
-  using Enc = pig::nn::ImageEncoder<double, 4, 16>;
-  constexpr int B = 3;
-  auto p = std::make_unique<Bound<Enc::Params>>();
-  auto g = std::make_unique<Bound<Enc::Grads>>();
+namespace {
+template <int Depth, int B>
+void check_encoder_gradients(std::uint64_t seed, double tol) {
+  using Enc = pig::nn::ImageEncoder<double, Depth, 16>;
+  auto p = std::make_unique<Bound<typename Enc::Params>>();
+  auto g = std::make_unique<Bound<typename Enc::Grads>>();
   auto io = std::make_unique<Bound<IO<double, Enc::in_size, Enc::out_size, B>>>();
-  auto ws = std::make_unique<Bound<Enc::Workspace<B>>>();
+  auto ws = std::make_unique<Bound<typename Enc::template Workspace<B>>>();
   REQUIRE(p->buffer.size() == g->buffer.size());
-  pig::Rng rng(21);
+  pig::Rng rng(seed);
   Enc::init(p->set, rng);
   jitter(*p, rng, 0.2);
   pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng, 0, 1);
@@ -194,20 +203,33 @@ TEST_CASE("image_encoder: backward matches central differences (double, 16x16x3,
   // Every stage's tensors get checked: all of them, not a random subset.
   const auto r = pig::test::check_gradient(p->buffer.data(), g->buffer.data(), p->buffer.size(), loss, 1e-5,
                                            p->buffer.size());
-  CHECK(r.max_rel_error < 1e-6);
+  CHECK(r.max_rel_error < tol);
   CHECK(r.nonzero > r.checked / 2);
 }
+}  // namespace
 
-TEST_CASE("image_decoder: backward matches central differences (double, 16x16x3, depth 4)") {
-  using Dec = pig::nn::ImageDecoder<double, 4, 10, 16>;
-  constexpr int B = 3;
-  auto p = std::make_unique<Bound<Dec::Params>>();
-  auto g = std::make_unique<Bound<Dec::Grads>>();
+TEST_CASE("image_encoder: backward matches central differences (double, 16x16x3)") {
+  SUBCASE("depth 4, batch 3") { check_encoder_gradients<4, 3>(21, 1e-6); }
+  SUBCASE("depth 8, batch 4 (stage 1 in Winograd form)") {
+    static_assert(pig::nn::ImageEncoder<double, 8, 16>::Stage<1>::Conv::winograd<4>, "stage 1 must run Winograd");
+    // The difference quotients of this wider chain are noisier: with stage 1
+    // forced onto im2col the same check's worst error is 2.3e-6 (1.7e-6 in
+    // Winograd form). The transforms' own checks are the layer tests'.
+    check_encoder_gradients<8, 4>(23, 5e-6);
+  }
+}
+
+namespace {
+template <int Depth, int B>
+void check_decoder_gradients(std::uint64_t seed) {
+  using Dec = pig::nn::ImageDecoder<double, Depth, 10, 16>;
+  auto p = std::make_unique<Bound<typename Dec::Params>>();
+  auto g = std::make_unique<Bound<typename Dec::Grads>>();
   auto io = std::make_unique<Bound<IO<double, 10, Dec::out_size, B>>>();
   auto df = std::make_unique<Bound<IO<double, 10, 1, B>>>();
-  auto ws = std::make_unique<Bound<Dec::Workspace<B>>>();
+  auto ws = std::make_unique<Bound<typename Dec::template Workspace<B>>>();
   REQUIRE(p->buffer.size() == g->buffer.size());
-  pig::Rng rng(22);
+  pig::Rng rng(seed);
   Dec::init(p->set, rng);
   jitter(*p, rng, 0.2);
   pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng);
@@ -225,6 +247,15 @@ TEST_CASE("image_decoder: backward matches central differences (double, 16x16x3,
   const auto rf = pig::test::check_gradient(io->set.x.data, df->set.x.data, io->set.x.size, loss, 1e-5);
   CHECK(rf.max_rel_error < 1e-6);
   CHECK(rf.nonzero == rf.checked);
+}
+}  // namespace
+
+TEST_CASE("image_decoder: backward matches central differences (double, 16x16x3)") {
+  SUBCASE("depth 4, batch 3") { check_decoder_gradients<4, 3>(22); }
+  SUBCASE("depth 8, batch 4 (stage 0 in Winograd form)") {
+    static_assert(pig::nn::ImageDecoder<double, 8, 10, 16>::Stage<0>::Conv::winograd<4>, "stage 0 must run Winograd");
+    check_decoder_gradients<8, 4>(24);
+  }
 }
 
 namespace {

@@ -52,9 +52,11 @@ double max_err(const Tensor<S, R, B>& y, int b, const std::vector<double>& ref) 
   return worst;
 }
 
-template <class S, int H, int W, int Cin, int Cout, int B>
+using pig::nn::ConvAlgo;
+
+template <class S, int H, int W, int Cin, int Cout, int B, ConvAlgo Algo = ConvAlgo::Auto>
 void check_conv_forward() {
-  using L = pig::nn::Conv2D<S, H, W, Cin, Cout>;
+  using L = pig::nn::Conv2D<S, H, W, Cin, Cout, Algo>;
   auto p = std::make_unique<Bound<typename L::Params>>();
   auto io = std::make_unique<Bound<IO<S, L::in_size, L::out_size, B>>>();
   auto c = std::make_unique<Bound<typename L::template Cache<B>>>();
@@ -74,9 +76,9 @@ void check_conv_forward() {
   }
 }
 
-template <class S, int H, int W, int Cin, int Cout, bool Bias, int B>
+template <class S, int H, int W, int Cin, int Cout, bool Bias, int B, ConvAlgo Algo = ConvAlgo::Auto>
 void check_conv_transpose_forward() {
-  using L = pig::nn::ConvTranspose2D<S, H, W, Cin, Cout, Bias>;
+  using L = pig::nn::ConvTranspose2D<S, H, W, Cin, Cout, Bias, Algo>;
   auto p = std::make_unique<Bound<typename L::Params>>();
   auto io = std::make_unique<Bound<IO<S, L::in_size, L::out_size, B>>>();
   auto c = std::make_unique<Bound<typename L::template Cache<B>>>();
@@ -161,14 +163,38 @@ TEST_CASE("conv2d: forward matches the naive SAME convolution") {
   SUBCASE("5 -> 8 channels, 6x10 (non-square), batch 3") { check_conv_forward<double, 6, 10, 5, 8, 3>(); }
   SUBCASE("2 -> 3 channels, 2x2 (both borders in one patch)") { check_conv_forward<double, 2, 2, 2, 3, 3>(); }
   SUBCASE("float 16 -> 8, 32x32, batch 3: one image per block") {
-    static_assert(pig::nn::Conv2D<float, 32, 32, 16, 8>::block<3> == 2, "expects a 2 + 1 block split");
-    check_conv_forward<float, 32, 32, 16, 8, 3>();
+    using L = pig::nn::Conv2D<float, 32, 32, 16, 8, ConvAlgo::Im2col>;
+    static_assert(L::block<3> == 2 && !L::winograd<3>, "expects a 2 + 1 block split");
+    check_conv_forward<float, 32, 32, 16, 8, 3, ConvAlgo::Im2col>();
   }
   SUBCASE("float 16 -> 8, 16x16, batch 11: full blocks plus a tail") {
-    static_assert(pig::nn::Conv2D<float, 16, 16, 16, 8>::block<11> == 8, "expects an 8 + 3 block split");
-    check_conv_forward<float, 16, 16, 16, 8, 11>();
+    static_assert(pig::nn::Conv2D<float, 16, 16, 16, 8, ConvAlgo::Im2col>::block<11> == 8,
+                  "expects an 8 + 3 block split");
+    check_conv_forward<float, 16, 16, 16, 8, 11, ConvAlgo::Im2col>();
   }
   SUBCASE("float 3 -> 16, 64x64, batch 1 (the encoder's first stage)") { check_conv_forward<float, 64, 64, 3, 16, 1>(); }
+}
+
+TEST_CASE("conv2d: the Winograd form matches the naive SAME convolution") {
+  // Which form Auto picks: Winograd for the Small encoder's inner stages at
+  // training batches, im2col for 3 input channels and for few tiles.
+  static_assert(pig::nn::Conv2D<float, 32, 32, 16, 32>::winograd<1024>, "Small stage 1 trains in Winograd form");
+  static_assert(pig::nn::Conv2D<float, 8, 8, 64, 128>::winograd<1024>, "Small stage 3 trains in Winograd form");
+  static_assert(!pig::nn::Conv2D<float, 64, 64, 3, 16>::winograd<1024>, "3 input channels stay on im2col");
+  static_assert(!pig::nn::Conv2D<float, 8, 8, 64, 128>::winograd<1>, "4 tiles at batch 1 stay on im2col");
+  static_assert(pig::nn::Conv2D<float, 16, 16, 32, 64>::winograd<1>, "16 tiles at batch 1 use Winograd");
+  SUBCASE("3 -> 4 channels, 8x8, batch 1") { check_conv_forward<double, 8, 8, 3, 4, 1, ConvAlgo::Winograd>(); }
+  SUBCASE("5 -> 8 channels, 4x12 (non-square, one tile row), batch 3") {
+    check_conv_forward<double, 4, 12, 5, 8, 3, ConvAlgo::Winograd>();
+  }
+  SUBCASE("float 16 -> 8, 32x32, batch 5: blocks of 3 plus a tail") {
+    using L = pig::nn::Conv2D<float, 32, 32, 16, 8, ConvAlgo::Winograd>;
+    static_assert(L::block<5> == 3, "expects a 3 + 2 block split");
+    check_conv_forward<float, 32, 32, 16, 8, 5, ConvAlgo::Winograd>();
+  }
+  SUBCASE("float 64 -> 128, 8x8, batch 3 (the Small encoder's last stage)") {
+    check_conv_forward<float, 8, 8, 64, 128, 3, ConvAlgo::Winograd>();
+  }
 }
 
 TEST_CASE("conv_transpose2d: forward matches JAX conv_transpose SAME (dilate, pad 2, correlate)") {
@@ -176,11 +202,30 @@ TEST_CASE("conv_transpose2d: forward matches JAX conv_transpose SAME (dilate, pa
   SUBCASE("5 -> 4 channels, 3x5, no bias, batch 3") { check_conv_transpose_forward<double, 3, 5, 5, 4, false, 3>(); }
   SUBCASE("2 -> 2 channels, 1x1, bias, batch 3") { check_conv_transpose_forward<double, 1, 1, 2, 2, true, 3>(); }
   SUBCASE("float 32 -> 16, 8x8, no bias, batch 11: blocks plus a tail") {
-    static_assert(pig::nn::ConvTranspose2D<float, 8, 8, 32, 16>::block<11> == 8, "expects an 8 + 3 block split");
-    check_conv_transpose_forward<float, 8, 8, 32, 16, false, 11>();
+    using L = pig::nn::ConvTranspose2D<float, 8, 8, 32, 16, false, ConvAlgo::Im2col>;
+    static_assert(L::block<11> == 8, "expects an 8 + 3 block split");
+    check_conv_transpose_forward<float, 8, 8, 32, 16, false, 11, ConvAlgo::Im2col>();
   }
   SUBCASE("float 16 -> 3, 32x32, bias, batch 3 (the decoder's last stage)") {
     check_conv_transpose_forward<float, 32, 32, 16, 3, true, 3>();
+  }
+}
+
+TEST_CASE("conv_transpose2d: the Winograd form matches JAX conv_transpose SAME") {
+  static_assert(pig::nn::ConvTranspose2D<float, 4, 4, 128, 64>::winograd<1024>,
+                "Small decoder stage 0 trains in Winograd form");
+  static_assert(!pig::nn::ConvTranspose2D<float, 32, 32, 16, 3, true>::winograd<1024>,
+                "3 output channels stay on im2col");
+  SUBCASE("8 -> 3 channels, 4x4, bias, batch 1") {
+    check_conv_transpose_forward<double, 4, 4, 8, 3, true, 1, ConvAlgo::Winograd>();
+  }
+  SUBCASE("5 -> 4 channels, 2x6 (non-square, one tile row), no bias, batch 3") {
+    check_conv_transpose_forward<double, 2, 6, 5, 4, false, 3, ConvAlgo::Winograd>();
+  }
+  SUBCASE("float 32 -> 16, 8x8, bias, batch 11: blocks plus a tail") {
+    using L = pig::nn::ConvTranspose2D<float, 8, 8, 32, 16, true, ConvAlgo::Winograd>;
+    static_assert(L::block<11> > 1 && 11 % L::block<11> != 0, "expects full blocks and a tail");
+    check_conv_transpose_forward<float, 8, 8, 32, 16, true, 11, ConvAlgo::Winograd>();
   }
 }
 
@@ -192,13 +237,46 @@ TEST_CASE("channel_norm: forward matches a naive LayerNorm over channels (+ SiLU
 
 TEST_CASE("conv2d: backward matches central differences (double)") {
   using L = pig::nn::Conv2D<double, 6, 8, 3, 4>;
-  check_layer_gradients<L, 2>([](L::Params& p, pig::Rng& r) { pig::test::fill_uniform(p.w.data, p.w.size, r); }, 11, 1e-3);
+  check_layer_gradients<L, 2>([](L::Params& p, pig::Rng& r) { pig::test::fill_uniform(p.w.data, p.w.size, r); }, 11,
+                              1e-3);
 }
 
 TEST_CASE("conv2d: backward over several blocks and a tail (double, 32x32x16)") {
-  using L = pig::nn::Conv2D<double, 32, 32, 16, 2>;
+  using L = pig::nn::Conv2D<double, 32, 32, 16, 2, ConvAlgo::Im2col>;
   static_assert(L::block<3> == 1, "double 32x32x16 patches are 512 KiB: one image per block");
-  check_layer_gradients<L, 3>([](L::Params& p, pig::Rng& r) { pig::test::fill_uniform(p.w.data, p.w.size, r); }, 12, 1e-3);
+  check_layer_gradients<L, 3>([](L::Params& p, pig::Rng& r) { pig::test::fill_uniform(p.w.data, p.w.size, r); }, 12,
+                              1e-3);
+}
+
+TEST_CASE("conv2d: the Winograd backward matches central differences (double)") {
+  SUBCASE("6 -> 4 channels, 8x12, batch 2") {
+    using L = pig::nn::Conv2D<double, 8, 12, 6, 4, ConvAlgo::Winograd>;
+    check_layer_gradients<L, 2>([](L::Params& p, pig::Rng& r) { pig::test::fill_uniform(p.w.data, p.w.size, r); }, 31,
+                                1e-3);
+  }
+  SUBCASE("16 -> 2 channels, 32x32, batch 3: one image per block (the kernel gradient gathers over blocks)") {
+    using L = pig::nn::Conv2D<double, 32, 32, 16, 2, ConvAlgo::Winograd>;
+    static_assert(L::block<3> == 1, "double 32x32x16 tiles are over 256 KiB per image: one image per block");
+    check_layer_gradients<L, 3>([](L::Params& p, pig::Rng& r) { pig::test::fill_uniform(p.w.data, p.w.size, r); }, 32,
+                                1e-3);
+  }
+}
+
+TEST_CASE("conv_transpose2d: the Winograd backward matches central differences (double)") {
+  SUBCASE("with bias, 2x6") {
+    using L = pig::nn::ConvTranspose2D<double, 2, 6, 5, 3, true, ConvAlgo::Winograd>;
+    check_layer_gradients<L, 2>(
+        [](L::Params& p, pig::Rng& r) {
+          pig::test::fill_uniform(p.w.data, p.w.size, r);
+          pig::test::fill_uniform(p.b.data, p.b.size, r);
+        },
+        33, 1e-3);
+  }
+  SUBCASE("without bias, 4x4, batch 3") {
+    using L = pig::nn::ConvTranspose2D<double, 4, 4, 4, 6, false, ConvAlgo::Winograd>;
+    check_layer_gradients<L, 3>([](L::Params& p, pig::Rng& r) { pig::test::fill_uniform(p.w.data, p.w.size, r); },
+                                34, 1e-3);
+  }
 }
 
 TEST_CASE("conv_transpose2d: backward matches central differences (double)") {

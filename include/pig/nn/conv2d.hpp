@@ -27,9 +27,22 @@
 /// the GEMM. The kernel layout (Cout x K), K = (kh, kw, cin), is JAX's HWIO
 /// kernel read in row-major order, so checkpoints map without a transpose.
 ///
-/// Follows the contract of layer.hpp. Cache<B> is forward's im2col scratch
-/// (one batch block); Workspace<B> is backward's (im2col is recomputed there:
-/// cheaper than keeping 4x the input per image for the whole batch).
+/// Winograd. Where the layer is wide enough (Cin >= 8, output sizes even and
+/// at least 16 output tiles per block), ConvAlgo::Auto computes the same
+/// convolution as a Winograd F(2x2, 2x2) product instead (winograd_k4s2.hpp):
+/// 9/16 of the GEMM work, the same result up to rounding. The encoder's first
+/// stage (3 channels) and batch-1 layers with few tiles stay on im2col, where
+/// the transforms would cost more than they save. ConvAlgo::Im2col and
+/// ConvAlgo::Winograd force one form (tests compare the two).
+///
+/// Follows the contract of layer.hpp. Cache<B> is forward's scratch (one batch
+/// block: the patch matrix, or the Winograd transforms and the transformed
+/// kernel); Workspace<B> is backward's (the patches are recomputed there:
+/// cheaper than keeping 4x the input per image for the whole batch). A caller
+/// that walks the batch in blocks itself (the image encoder) calls
+/// prepare_forward once, then forward_prepared per block, and
+/// prepare_backward / backward_prepared / finish_backward likewise, so that
+/// the kernel is transformed once per pass and not once per block.
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -39,8 +52,13 @@
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor.hpp"
 #include "pig/nn/layer.hpp"
+#include "pig/nn/winograd_k4s2.hpp"
 
 namespace pig::nn {
+
+/// How a kernel-4, stride-2 layer does its arithmetic: Auto picks per layer
+/// shape and batch (Conv2D, ConvTranspose2D); the others force one form.
+enum class ConvAlgo { Auto, Im2col, Winograd };
 
 namespace detail {
 
@@ -183,11 +201,14 @@ struct K4S2Patches {
 
 }  // namespace detail
 
-template <class S, int H, int W, int Cin, int Cout>
+template <class S, int H, int W, int Cin, int Cout, ConvAlgo Algo = ConvAlgo::Auto>
 struct Conv2D {
   static_assert(Cin > 0 && Cout > 0, "Conv2D: channel counts must be positive.");
   using Scalar = S;
   using Geometry = detail::K4S2Patches<S, H, W, Cin>;
+  using Wino = detail::WinogradK4S2<S, H, W, Cin, Cout>;
+  static_assert(Algo != ConvAlgo::Winograd || Wino::applicable,
+                "Conv2D: the Winograd form needs image sizes that are multiples of 4.");
   static constexpr int Ho = H / 2, Wo = W / 2;
   static constexpr int P = Geometry::P;  ///< output pixels per image
   static constexpr int K = Geometry::K;  ///< patch length 16 * Cin
@@ -195,9 +216,20 @@ struct Conv2D {
   static constexpr int out_size = P * Cout;
   static constexpr int in_channels = Cin, out_channels = Cout;
 
-  /// Images per im2col block for a batch of B.
+ private:
   template <int B>
-  static constexpr int block = detail::block_images<S>(K * P, B);
+  static constexpr int wino_block = Wino::applicable ? detail::block_images<S>(Wino::v_per_image + Wino::m_per_image, B)
+                                                     : 1;
+
+ public:
+  /// Whether a batch of B runs in the Winograd form.
+  template <int B>
+  static constexpr bool winograd =
+      Algo == ConvAlgo::Winograd ||
+      (Algo == ConvAlgo::Auto && Wino::applicable && Cin >= 8 && Wino::T * wino_block<B> >= 16);
+  /// Images per scratch block for a batch of B.
+  template <int B>
+  static constexpr int block = winograd<B> ? wino_block<B> : detail::block_images<S>(K * P, B);
 
   struct Params {
     using Scalar = S;
@@ -208,9 +240,10 @@ struct Conv2D {
     }
   };
   struct Grads : Params {};
-  /// Forward's scratch: the patch matrix of one batch block.
+
+ private:
   template <int B>
-  struct Cache {
+  struct Im2colScratch {
     using Scalar = S;
     Tensor<S, K, P * block<B>> col;  // (16 cin, pixels * block images) im2col
     template <class F>
@@ -218,7 +251,26 @@ struct Conv2D {
       f("col", col);
     }
   };
-  /// Backward's scratch: the patch matrix of one block, then its gradient.
+  template <int B>
+  struct WinogradScratch {
+    using Scalar = S;
+    Tensor<S, Wino::kernel_size> u, du;             // the transformed kernel and its gradient
+    Tensor<S, Wino::v_per_image, block<B>> v;       // transformed input tiles of one block
+    Tensor<S, Wino::m_per_image, block<B>> m;       // transformed output tiles of one block
+    template <class F>
+    void each(F&& f) {
+      f("u", u);
+      f("du", du);
+      f("v", v);
+      f("m", m);
+    }
+  };
+
+ public:
+  /// Forward's scratch for one batch block; its batch B fixes the form.
+  template <int B>
+  struct Cache : std::conditional_t<winograd<B>, WinogradScratch<B>, Im2colScratch<B>> {};
+  /// Backward's scratch (the same).
   template <int B>
   struct Workspace : Cache<B> {};
 
@@ -229,15 +281,36 @@ struct Conv2D {
   /// y = conv(x), x: (in_size x B), y: (out_size x B), overwritten.
   template <class X, class Y, int CB>
   static void forward(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<Y>& y, Cache<CB>& c) {
+    prepare_forward(p, c);
+    forward_prepared(p, x, y, c);
+  }
+
+  /// Transforms the kernel into c (Winograd form; nothing for im2col).
+  template <int CB>
+  static void prepare_forward(const Params& p, Cache<CB>& c) {
+    if constexpr (winograd<CB>) Wino::transform_kernel(p.w.map(), c.u.data);
+  }
+
+  /// forward after prepare_forward with the same p and c.
+  template <class X, class Y, int CB>
+  static void forward_prepared(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<Y>& y,
+                               Cache<CB>& c) {
     constexpr int B = check_shapes<X, Y>();
-    constexpr int Nb = block<B>;
-    static_assert(Nb <= block<CB>, "Conv2D::forward: the cache was sized for smaller batch blocks.");
+    constexpr int Nb = B < block<CB> ? B : block<CB>;
     detail::for_each_block<B, Nb>([&](auto n_, int b0) {
       constexpr int N = decltype(n_)::value;
-      Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> col(c.col.data);
-      gather<N>(x.template middleCols<N>(b0), col);
-      //   Y_blk (cout x P N) = W (cout x K) * col (K x P N)
-      gemm(detail::view_as_mut<Cout, P * N>(out(y).template middleCols<N>(b0)), p.w.map(), col);
+      if constexpr (winograd<CB>) {
+        Wino::template transform_input<N>(x.derived().data() + std::ptrdiff_t(b0) * x.outerStride(), x.outerStride(),
+                                          c.v.data);
+        Wino::template multiply<N>(c.u.data, c.v.data, c.m.data);
+        Wino::template transform_output<N, false>(c.m.data, out(y).data() + std::ptrdiff_t(b0) * y.outerStride(),
+                                                  y.outerStride());
+      } else {
+        Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> col(c.col.data);
+        gather<N>(x.template middleCols<N>(b0), col);
+        //   Y_blk (cout x P N) = W (cout x K) * col (K x P N)
+        gemm(detail::view_as_mut<Cout, P * N>(out(y).template middleCols<N>(b0)), p.w.map(), col);
+      }
     });
   }
 
@@ -246,14 +319,33 @@ struct Conv2D {
   ///     dW += dY * col^T             (cout x K) = (cout x P B) (P B x K)
   ///     dx += col2im(W^T * dY)       (K x P B) scattered back onto the pixels
   ///
-  /// dx and g accumulate; either may be pig::nn::skip (the encoder's first
-  /// stage skips dx: no gradient flows into the image).
+  /// (or their Winograd forms). dx and g accumulate; either may be
+  /// pig::nn::skip (the encoder's first stage skips dx: no gradient flows
+  /// into the image).
   template <class X, class DY, class DX, class G, int CB>
   static void backward(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<DY>& dy,
                        const DX& dx, G& g, Workspace<CB>& ws) {
+    prepare_backward(p, ws);
+    backward_prepared(p, x, dy, dx, g, ws);
+    finish_backward(ws, g);
+  }
+
+  /// Transforms the kernel and zeroes its transformed gradient (Winograd form).
+  template <int CB>
+  static void prepare_backward(const Params& p, Workspace<CB>& ws) {
+    if constexpr (winograd<CB>) {
+      Wino::transform_kernel(p.w.map(), ws.u.data);
+      ws.du.flat().setZero();
+    }
+  }
+
+  /// backward's per-block work, after prepare_backward; the kernel gradient
+  /// reaches g at finish_backward (Winograd form) or here (im2col).
+  template <class X, class DY, class DX, class G, int CB>
+  static void backward_prepared(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<DY>& dy,
+                                const DX& dx, G& g, Workspace<CB>& ws) {
     constexpr int B = check_shapes<X, DY>();
-    constexpr int Nb = block<B>;
-    static_assert(Nb <= block<CB>, "Conv2D::backward: the workspace was sized for smaller batch blocks.");
+    constexpr int Nb = B < block<CB> ? B : block<CB>;
     if constexpr (!is_skip_v<DX>)
       static_assert(DX::RowsAtCompileTime == in_size && DX::ColsAtCompileTime == B,
                     "Conv2D::backward: dx must have the shape of x (in_size x batch).");
@@ -261,17 +353,38 @@ struct Conv2D {
       static_assert(std::is_same_v<G, Grads>, "Conv2D::backward: g must be this layer's Grads or pig::nn::skip.");
     detail::for_each_block<B, Nb>([&](auto n_, int b0) {
       constexpr int N = decltype(n_)::value;
-      Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> col(ws.col.data);
-      const auto dY = detail::view_as<Cout, P * N>(dy.template middleCols<N>(b0));
-      if constexpr (!is_skip_v<G>) {
-        gather<N>(x.template middleCols<N>(b0), col);
-        gemm(g.w.map(), dY, col.transpose(), S(1), S(1));
-      }
-      if constexpr (!is_skip_v<DX>) {
-        gemm(col, p.w.map().transpose(), dY);
-        scatter_add<N>(col, out(dx).template middleCols<N>(b0));
+      if constexpr (winograd<CB>) {
+        Wino::template output_adjoint<N>(dy.derived().data() + std::ptrdiff_t(b0) * dy.outerStride(),
+                                         dy.outerStride(), ws.m.data);
+        if constexpr (!is_skip_v<G>) {
+          Wino::template transform_input<N>(x.derived().data() + std::ptrdiff_t(b0) * x.outerStride(),
+                                            x.outerStride(), ws.v.data);
+          Wino::template multiply_kernel_grad<N>(ws.m.data, ws.v.data, ws.du.data);
+        }
+        if constexpr (!is_skip_v<DX>) {
+          Wino::template multiply_adjoint<N>(ws.u.data, ws.m.data, ws.v.data);
+          Wino::template input_adjoint_add<N>(ws.v.data, out(dx).data() + std::ptrdiff_t(b0) * dx.outerStride(),
+                                              dx.outerStride());
+        }
+      } else {
+        Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> col(ws.col.data);
+        const auto dY = detail::view_as<Cout, P * N>(dy.template middleCols<N>(b0));
+        if constexpr (!is_skip_v<G>) {
+          gather<N>(x.template middleCols<N>(b0), col);
+          gemm(g.w.map(), dY, col.transpose(), S(1), S(1));
+        }
+        if constexpr (!is_skip_v<DX>) {
+          gemm(col, p.w.map().transpose(), dY);
+          scatter_add<N>(col, out(dx).template middleCols<N>(b0));
+        }
       }
     });
+  }
+
+  /// g.w += the kernel gradient gathered since prepare_backward (Winograd form).
+  template <class G, int CB>
+  static void finish_backward(Workspace<CB>& ws, G& g) {
+    if constexpr (winograd<CB> && !is_skip_v<G>) Wino::kernel_adjoint_add(ws.du.data, g.w.map());
   }
 
   /// The uniform-contract form (layer.hpp): y is not needed.

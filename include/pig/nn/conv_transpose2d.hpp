@@ -25,8 +25,18 @@
 ///     Y = col2im(Q)                     (the Conv2D patch geometry on the output)
 ///
 /// and backward is the mirror image: Q = im2col(dY), dWt += Q X^T, dX += Wt^T Q.
+/// Winograd. The layer is the adjoint of Conv2D<S, 2H, 2W, Cout, Cin> with
+/// kernel Wt^T, so its Winograd form (ConvAlgo::Auto where Cout >= 8, H and W
+/// even and there are at least 16 tiles per block) runs that convolution's
+/// transforms backwards: forward is Conv2D's input gradient, the input
+/// gradient is Conv2D's forward, and the kernel gradients coincide
+/// (winograd_k4s2.hpp). The decoder's last stage (3 channels) stays on im2col.
+///
 /// Follows the contract of layer.hpp; Cache<B> and Workspace<B> are the Q
-/// scratch of one batch block (forward, backward).
+/// scratch of one batch block, or the Winograd transforms (forward,
+/// backward). prepare_forward / forward_prepared and prepare_backward /
+/// backward_prepared / finish_backward split a pass for callers that walk the
+/// batch in blocks (the image decoder), as in Conv2D.
 
 #include <Eigen/Core>
 #include <type_traits>
@@ -39,12 +49,16 @@
 
 namespace pig::nn {
 
-template <class S, int H, int W, int Cin, int Cout, bool Bias = false>
+template <class S, int H, int W, int Cin, int Cout, bool Bias = false, ConvAlgo Algo = ConvAlgo::Auto>
 struct ConvTranspose2D {
   static_assert(H > 0 && W > 0 && Cin > 0 && Cout > 0, "ConvTranspose2D: sizes must be positive.");
   using Scalar = S;
   /// Patch geometry on the (2H, 2W, Cout) output: patch (i, j) <-> input pixel (i, j).
   using Geometry = detail::K4S2Patches<S, 2 * H, 2 * W, Cout>;
+  /// The Winograd form of the convolution this layer is the adjoint of.
+  using Wino = detail::WinogradK4S2<S, 2 * H, 2 * W, Cout, Cin>;
+  static_assert(Algo != ConvAlgo::Winograd || Wino::applicable,
+                "ConvTranspose2D: the Winograd form needs even input sizes.");
   static constexpr int P = H * W;        ///< input pixels per image
   static constexpr int K = Geometry::K;  ///< 16 * Cout
   static constexpr int in_size = H * W * Cin;
@@ -52,9 +66,20 @@ struct ConvTranspose2D {
   static constexpr int in_channels = Cin, out_channels = Cout;
   static constexpr bool has_bias = Bias;
 
-  /// Images per block of the Q scratch for a batch of B.
+ private:
   template <int B>
-  static constexpr int block = detail::block_images<S>(K * P, B);
+  static constexpr int wino_block = Wino::applicable ? detail::block_images<S>(Wino::v_per_image + Wino::m_per_image, B)
+                                                     : 1;
+
+ public:
+  /// Whether a batch of B runs in the Winograd form.
+  template <int B>
+  static constexpr bool winograd =
+      Algo == ConvAlgo::Winograd ||
+      (Algo == ConvAlgo::Auto && Wino::applicable && Cout >= 8 && Wino::T * wino_block<B> >= 16);
+  /// Images per scratch block for a batch of B.
+  template <int B>
+  static constexpr int block = winograd<B> ? wino_block<B> : detail::block_images<S>(K * P, B);
 
   struct Params {
     using Scalar = S;
@@ -67,8 +92,10 @@ struct ConvTranspose2D {
     }
   };
   struct Grads : Params {};
+
+ private:
   template <int B>
-  struct Cache {
+  struct Im2colScratch {
     using Scalar = S;
     Tensor<S, K, P * block<B>> q;  // (16 cout, pixels * block images) patch-space output
     template <class F>
@@ -76,6 +103,24 @@ struct ConvTranspose2D {
       f("q", q);
     }
   };
+  template <int B>
+  struct WinogradScratch {
+    using Scalar = S;
+    Tensor<S, Wino::kernel_size> u, du;        // the transformed kernel (of Wt^T) and its gradient
+    Tensor<S, Wino::v_per_image, block<B>> v;  // output-side (2H, 2W) tiles of one block
+    Tensor<S, Wino::m_per_image, block<B>> m;  // input-side (H, W) tiles of one block
+    template <class F>
+    void each(F&& f) {
+      f("u", u);
+      f("du", du);
+      f("v", v);
+      f("m", m);
+    }
+  };
+
+ public:
+  template <int B>
+  struct Cache : std::conditional_t<winograd<B>, WinogradScratch<B>, Im2colScratch<B>> {};
   template <int B>
   struct Workspace : Cache<B> {};
 
@@ -92,24 +137,45 @@ struct ConvTranspose2D {
 
   /// y = conv_transpose(x) (+ b), x: (in_size x B), y: (out_size x B), overwritten.
   template <class X, class Y, int CB>
-  static void forward(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<Y>& y_, Cache<CB>& c) {
+  static void forward(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<Y>& y, Cache<CB>& c) {
+    prepare_forward(p, c);
+    forward_prepared(p, x, y, c);
+  }
+
+  /// Transforms the kernel into c (Winograd form; nothing for im2col).
+  template <int CB>
+  static void prepare_forward(const Params& p, Cache<CB>& c) {
+    if constexpr (winograd<CB>) Wino::transform_kernel(p.w.map().transpose(), c.u.data);
+  }
+
+  /// forward after prepare_forward with the same p and c.
+  template <class X, class Y, int CB>
+  static void forward_prepared(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<Y>& y_,
+                               Cache<CB>& c) {
     constexpr int B = check_shapes<X, Y>();
-    constexpr int Nb = block<B>;
-    static_assert(Nb <= block<CB>, "ConvTranspose2D::forward: the cache was sized for smaller batch blocks.");
+    constexpr int Nb = B < block<CB> ? B : block<CB>;
     Y& y = out(y_);
     detail::for_each_block<B, Nb>([&](auto n_, int b0) {
       constexpr int N = decltype(n_)::value;
-      Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> q(c.q.data);
-      //   Q (16 cout x P N) = Wt (16 cout x cin) * X (cin x P N)
-      gemm(q, p.w.map(), detail::view_as<Cin, P * N>(x.template middleCols<N>(b0)));
       auto yb = detail::view_as_mut<Cout, 4 * P * N>(y.template middleCols<N>(b0));
       if constexpr (Bias)
         yb.colwise() = p.b.map();
       else
         yb.setZero();
-      for (int b = 0; b < N; ++b)
-        Geometry::col2im_add(q.data() + static_cast<std::ptrdiff_t>(b) * K * P,
-                             y.data() + static_cast<std::ptrdiff_t>(b0 + b) * y.outerStride());
+      if constexpr (winograd<CB>) {
+        Wino::template output_adjoint<N>(x.derived().data() + std::ptrdiff_t(b0) * x.outerStride(), x.outerStride(),
+                                         c.m.data);
+        Wino::template multiply_adjoint<N>(c.u.data, c.m.data, c.v.data);
+        Wino::template input_adjoint_add<N>(c.v.data, y.data() + std::ptrdiff_t(b0) * y.outerStride(),
+                                            y.outerStride());
+      } else {
+        Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> q(c.q.data);
+        //   Q (16 cout x P N) = Wt (16 cout x cin) * X (cin x P N)
+        gemm(q, p.w.map(), detail::view_as<Cin, P * N>(x.template middleCols<N>(b0)));
+        for (int b = 0; b < N; ++b)
+          Geometry::col2im_add(q.data() + static_cast<std::ptrdiff_t>(b) * K * P,
+                               y.data() + static_cast<std::ptrdiff_t>(b0 + b) * y.outerStride());
+      }
     });
   }
 
@@ -119,13 +185,31 @@ struct ConvTranspose2D {
   ///     dX  += Wt^T Q     (cin x P B)
   ///     db  += sum of dY over pixels and batch
   ///
-  /// dx and g accumulate; either may be pig::nn::skip.
+  /// (or their Winograd forms). dx and g accumulate; either may be pig::nn::skip.
   template <class X, class DY, class DX, class G, int CB>
   static void backward(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<DY>& dy,
                        const DX& dx, G& g, Workspace<CB>& ws) {
+    prepare_backward(p, ws);
+    backward_prepared(p, x, dy, dx, g, ws);
+    finish_backward(ws, g);
+  }
+
+  /// Transforms the kernel and zeroes its transformed gradient (Winograd form).
+  template <int CB>
+  static void prepare_backward(const Params& p, Workspace<CB>& ws) {
+    if constexpr (winograd<CB>) {
+      Wino::transform_kernel(p.w.map().transpose(), ws.u.data);
+      ws.du.flat().setZero();
+    }
+  }
+
+  /// backward's per-block work, after prepare_backward; the kernel gradient
+  /// reaches g at finish_backward (Winograd form) or here (im2col).
+  template <class X, class DY, class DX, class G, int CB>
+  static void backward_prepared(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<DY>& dy,
+                                const DX& dx, G& g, Workspace<CB>& ws) {
     constexpr int B = check_shapes<X, DY>();
-    constexpr int Nb = block<B>;
-    static_assert(Nb <= block<CB>, "ConvTranspose2D::backward: the workspace was sized for smaller batch blocks.");
+    constexpr int Nb = B < block<CB> ? B : block<CB>;
     if constexpr (!is_skip_v<DX>)
       static_assert(DX::RowsAtCompileTime == in_size && DX::ColsAtCompileTime == B,
                     "ConvTranspose2D::backward: dx must have the shape of x (in_size x batch).");
@@ -135,19 +219,41 @@ struct ConvTranspose2D {
     if constexpr (is_skip_v<DX> && is_skip_v<G>) return;
     detail::for_each_block<B, Nb>([&](auto n_, int b0) {
       constexpr int N = decltype(n_)::value;
-      Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> q(ws.q.data);
-      for (int b = 0; b < N; ++b)
-        Geometry::im2col(dy.derived().data() + static_cast<std::ptrdiff_t>(b0 + b) * dy.outerStride(),
-                         q.data() + static_cast<std::ptrdiff_t>(b) * K * P);
-      if constexpr (!is_skip_v<G>) {
-        const auto xm = detail::view_as<Cin, P * N>(x.template middleCols<N>(b0));
-        gemm(g.w.map(), q, xm.transpose(), S(1), S(1));
-        if constexpr (Bias) g.b.map() += detail::view_as<Cout, 4 * P * N>(dy.template middleCols<N>(b0)).rowwise().sum();
+      if constexpr (!is_skip_v<G> && Bias)
+        g.b.map() += detail::view_as<Cout, 4 * P * N>(dy.template middleCols<N>(b0)).rowwise().sum();
+      if constexpr (winograd<CB>) {
+        Wino::template transform_input<N>(dy.derived().data() + std::ptrdiff_t(b0) * dy.outerStride(),
+                                          dy.outerStride(), ws.v.data);
+        if constexpr (!is_skip_v<G>) {
+          Wino::template output_adjoint<N>(x.derived().data() + std::ptrdiff_t(b0) * x.outerStride(),
+                                           x.outerStride(), ws.m.data);
+          Wino::template multiply_kernel_grad<N>(ws.m.data, ws.v.data, ws.du.data);
+        }
+        if constexpr (!is_skip_v<DX>) {
+          Wino::template multiply<N>(ws.u.data, ws.v.data, ws.m.data);
+          Wino::template transform_output<N, true>(ws.m.data, out(dx).data() + std::ptrdiff_t(b0) * dx.outerStride(),
+                                                   dx.outerStride());
+        }
+      } else {
+        Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> q(ws.q.data);
+        for (int b = 0; b < N; ++b)
+          Geometry::im2col(dy.derived().data() + static_cast<std::ptrdiff_t>(b0 + b) * dy.outerStride(),
+                           q.data() + static_cast<std::ptrdiff_t>(b) * K * P);
+        if constexpr (!is_skip_v<G>) {
+          const auto xm = detail::view_as<Cin, P * N>(x.template middleCols<N>(b0));
+          gemm(g.w.map(), q, xm.transpose(), S(1), S(1));
+        }
+        if constexpr (!is_skip_v<DX>)
+          gemm(detail::view_as_mut<Cin, P * N>(out(dx).template middleCols<N>(b0)), p.w.map().transpose(), q, S(1),
+               S(1));
       }
-      if constexpr (!is_skip_v<DX>)
-        gemm(detail::view_as_mut<Cin, P * N>(out(dx).template middleCols<N>(b0)), p.w.map().transpose(), q, S(1),
-             S(1));
     });
+  }
+
+  /// g.w += the kernel gradient gathered since prepare_backward (Winograd form).
+  template <class G, int CB>
+  static void finish_backward(Workspace<CB>& ws, G& g) {
+    if constexpr (winograd<CB> && !is_skip_v<G>) Wino::kernel_adjoint_add(ws.du.data, g.w.map().transpose());
   }
 
   /// The uniform-contract form (layer.hpp): y is not needed.

@@ -127,7 +127,7 @@ struct ImageDecoder {
     Tensor<S, R, Bf> y;                                   // (pixels*channels, batch) silu output = next input
     Tensor<S, R, Bf> dy;                                  // (pixels*channels, batch) dL/dy
     Tensor<S, R, last ? 1 : Nb> dz;                       // (pixels*channels, block) dL/dz of one block
-    typename Conv::template Workspace<B> conv;            // Q scratch of one block
+    typename Conv::template Workspace<B> conv;            // the conv's scratch of one block (im2col or Winograd)
     template <class F>
     void each(F&& f) {
       f("xhat", xhat);
@@ -199,17 +199,18 @@ struct ImageDecoder {
       using Conv = typename St::Conv;
       auto& w = ws.template stage<I>();
       const auto& sp = p.template stage<I>();
+      Conv::prepare_forward(sp.conv, w.conv);
       detail::for_each_block<B, blk<B, I>>([&](auto n_, int b0) {
         constexpr int N = decltype(n_)::value;
         const auto x = input_block<I, N>(ws, b0);
         if constexpr (St::last) {
           auto yb = img.template middleCols<N>(b0);
-          Conv::forward(sp.conv, x, yb, w.conv);
+          Conv::forward_prepared(sp.conv, x, yb, w.conv);
           yb.array() += S(0.5);
         } else {
           constexpr int C = St::cout, P = 4 * St::size * St::size;
           auto z = w.xhat.map().template middleCols<N>(b0);
-          Conv::forward(sp.conv, x, z, w.conv);
+          Conv::forward_prepared(sp.conv, x, z, w.conv);
           const auto zc = detail::view_as_mut<C, P * N>(z);
           St::Norm::forward_cols(sp.norm, zc, zc, detail::view_as_mut<P * N, 1>(w.rstd.map().template middleCols<N>(b0)),
                                  detail::view_as_mut<C, P * N>(w.y.map().template middleCols<N>(b0)));
@@ -235,13 +236,14 @@ struct ImageDecoder {
       auto& w = ws.template stage<I>();
       const auto& sp = p.template stage<I>();
       auto& sg = g.template stage<I>();
+      Conv::prepare_backward(sp.conv, w.conv);
       detail::for_each_block<B, blk<B, I>>([&](auto n_, int b0) {
         constexpr int N = decltype(n_)::value;
         const auto x = input_block<I, N>(ws, b0);
         auto dx = input_grad_block<I, N>(ws, b0);
         dx.setZero();
         if constexpr (St::last) {
-          Conv::backward(sp.conv, x, dimg.template middleCols<N>(b0), dx, sg.conv, w.conv);
+          Conv::backward_prepared(sp.conv, x, dimg.template middleCols<N>(b0), dx, sg.conv, w.conv);
         } else {
           constexpr int C = St::cout, P = 4 * St::size * St::size;
           auto dz = w.dz.map().template leftCols<N>();
@@ -250,9 +252,10 @@ struct ImageDecoder {
               detail::view_as<P * N, 1>(w.rstd.map().template middleCols<N>(b0)),
               detail::view_as<C, P * N>(w.dy.map().template middleCols<N>(b0)), detail::view_as_mut<C, P * N>(dz),
               sg.norm);
-          Conv::backward(sp.conv, x, dz, dx, sg.conv, w.conv);
+          Conv::backward_prepared(sp.conv, x, dz, dx, sg.conv, w.conv);
         }
       });
+      Conv::finish_backward(w.conv, sg.conv);
     });
     //   df += W^T da0,  dW += da0 f^T,  db += sum_j da0
     Linear::backward(p.linear, f, ws.da0.map(), df, g.linear);

@@ -13,12 +13,13 @@
 /// -> 4²x256, e of 4096. e is channels-last (h, w, c), like the conv output.
 ///
 /// Batches are columns: img (Size*Size*Cin x B), e (out_size x B). Each stage
-/// runs over the batch in blocks of images (Conv2D::block<B>): im2col, the
-/// GEMM, then LayerNorm + SiLU on the block while it is still in cache, so
+/// runs over the batch in blocks of images (Conv2D::block<B>): im2col and the
+/// GEMM (or their Winograd form, conv2d.hpp, with the kernel transformed once
+/// per stage), then LayerNorm + SiLU on the block while it is still in cache, so
 /// the only full-batch traffic is the stored xhat / 1/sigma / stage outputs
 /// backward needs. Backward walks the stages in reverse, block by block: the
 /// norm backward writes dz into a block scratch, then the conv's weight GEMM
-/// and input-gradient GEMM + col2im consume it. No gradient is produced for
+/// and input-gradient work consume it. No gradient is produced for
 /// the image itself (nothing upstream of the encoder learns from it).
 ///
 /// Workspace<B> holds every intermediate activation of one batch; allocate it
@@ -125,7 +126,7 @@ struct ImageEncoder {
     // (pixels*channels, batch) dL/dy, filled by the next stage's backward (unused for the last).
     Tensor<S, last ? 1 : Conv::out_size, last ? 1 : B> dy;
     Tensor<S, Conv::out_size, Nb> dz;  // (pixels*channels, block) dL/dz of one block
-    typename Conv::template Workspace<B> conv;  // im2col scratch of one block
+    typename Conv::template Workspace<B> conv;  // the conv's scratch of one block (im2col or Winograd)
     template <class F>
     void each(F&& f) {
       f("xhat", xhat);
@@ -188,14 +189,15 @@ struct ImageEncoder {
       constexpr int C = Conv::out_channels, P = Conv::P;
       auto& w = ws.template stage<I>();
       const auto& sp = p.template stage<I>();
+      Conv::prepare_forward(sp.conv, w.conv);
       detail::for_each_block<B, blk<B, I>>([&](auto n_, int b0) {
         constexpr int N = decltype(n_)::value;
         auto z = w.xhat.map().template middleCols<N>(b0);
         if constexpr (I == 0) {
           auto x0 = shifted_input<N>(img, ws, b0);
-          Conv::forward(sp.conv, x0, z, w.conv);
+          Conv::forward_prepared(sp.conv, x0, z, w.conv);
         } else {
-          Conv::forward(sp.conv, ws.template stage<I - 1>().y.map().template middleCols<N>(b0), z, w.conv);
+          Conv::forward_prepared(sp.conv, ws.template stage<I - 1>().y.map().template middleCols<N>(b0), z, w.conv);
         }
         const auto zc = detail::view_as_mut<C, P * N>(z);
         const auto r = detail::view_as_mut<P * N, 1>(w.rstd.map().template middleCols<N>(b0));
@@ -225,6 +227,7 @@ struct ImageEncoder {
       auto& w = ws.template stage<I>();
       const auto& sp = p.template stage<I>();
       auto& sg = g.template stage<I>();
+      Conv::prepare_backward(sp.conv, w.conv);
       detail::for_each_block<B, blk<B, I>>([&](auto n_, int b0) {
         constexpr int N = decltype(n_)::value;
         auto dz = w.dz.map().template leftCols<N>();
@@ -239,14 +242,15 @@ struct ImageEncoder {
               sp.norm, xh, r, detail::view_as<C, P * N>(w.dy.map().template middleCols<N>(b0)), dzc, sg.norm);
         if constexpr (I == 0) {
           auto x0 = shifted_input<N>(img, ws, b0);
-          Conv::backward(sp.conv, x0, dz, skip, sg.conv, w.conv);
+          Conv::backward_prepared(sp.conv, x0, dz, skip, sg.conv, w.conv);
         } else {
           auto& prev = ws.template stage<I - 1>();
           auto dprev = prev.dy.map().template middleCols<N>(b0);
           dprev.setZero();
-          Conv::backward(sp.conv, prev.y.map().template middleCols<N>(b0), dz, dprev, sg.conv, w.conv);
+          Conv::backward_prepared(sp.conv, prev.y.map().template middleCols<N>(b0), dz, dprev, sg.conv, w.conv);
         }
       });
+      Conv::finish_backward(w.conv, sg.conv);
     });
   }
 

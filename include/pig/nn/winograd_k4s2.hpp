@@ -1,0 +1,289 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// WinogradK4S2<S, H, W, C, Cf>: the kernel-4, stride-2 SAME convolution of
+/// conv2d.hpp from an (H, W, C) image to its (H/2, W/2, Cf) feature map, as a
+/// Winograd F(2x2, 2x2) product, with its two adjoints (input and kernel
+/// gradients). Conv2D and ConvTranspose2D (its adjoint) use it where it pays.
+///
+/// Why it is exact. Write the padded image in space-to-depth form
+///
+///     X'[u, v, (py*2 + px)*C + c] = x[2u-1+py, 2v-1+px, c]     u <= H/2, v <= W/2
+///
+/// (zero outside the image). Then kernel tap (kh, kw) = (2a+py, 2b+px), and
+///
+///     y[i, j] = sum_{a,b in {0,1}} W'_ab X'[i+a, j+b],   W'_ab[o, (py*2+px)*C + c] = w[o, (kh*4+kw)*C + c]
+///
+/// is a stride-1 2x2 convolution with 4C input channels. Its Winograd form
+/// (Lavin & Gray 2016) on 2x2 output tiles, with input tiles of 3x3, is
+///
+///     Y_tile = A^T [ sum_c' U[., c'] (.) V[c', .] ] A,   U = G g G^T,  V = B^T D B
+///
+///     B^T = | 1 -1  0 |     G = | 1 0 |     A^T = | 1 1 0 |
+///           | 0  1  0 |         | 1 1 |           | 0 1 1 |
+///           | 0 -1  1 |         | 0 1 |
+///
+/// so each of the 9 points xi of the 3x3 transform domain is one GEMM
+/// M_xi (Cf x tiles) = U_xi (Cf x 4C) V_xi (4C x tiles). Per output pixel and
+/// channel pair that is 9/4 multiply-adds instead of the direct 16/4 per
+/// space-to-depth channel: 9/16 of im2col's GEMM work. Every transform
+/// coefficient is 0 or +-1, so the transforms add and subtract only and the
+/// result differs from im2col's by rounding (a few ulps of the operands' size).
+///
+/// The adjoints are the transposed transforms (gradients.md §5):
+///
+///     dM = A dY A^T          (each 2x2 output-gradient tile to 3x3)
+///     dV_xi = U_xi^T dM_xi    dD = B dV B^T, added back onto the overlapping input tiles
+///     dU_xi += dM_xi V_xi^T   dg = G^T dU G
+///
+/// Layout of the scratch for a block of N images, tiles in (ti, tj) order per
+/// image: V (9 blocks of 4C x T N), M (9 blocks of Cf x T N) and U (9 blocks of
+/// Cf x 4C), each block column-major: point xi's GEMM operands are contiguous.
+/// The kernel w is read (and its gradient written) through any (Cf x 16C)
+/// expression: Conv2D's Params::w, or ConvTranspose2D's transposed.
+
+#include <Eigen/Core>
+#include <cstddef>
+
+#include "pig/core/gemm.hpp"
+
+namespace pig::nn::detail {
+
+template <class S, int H, int W, int C, int Cf>
+struct WinogradK4S2 {
+  static constexpr int Ho = H / 2, Wo = W / 2;
+  static constexpr int TH = Ho / 2, TW = Wo / 2, T = TH * TW;  ///< 2x2 output tiles per image
+  static constexpr int C4 = 4 * C;                             ///< space-to-depth channels
+  /// 2x2 output tiles need even output sizes.
+  static constexpr bool applicable = H % 4 == 0 && W % 4 == 0 && H >= 4 && W >= 4;
+  static constexpr int kernel_size = 9 * Cf * C4;  ///< U (or dU)
+  static constexpr int v_per_image = 9 * C4 * T;
+  static constexpr int m_per_image = 9 * Cf * T;
+
+  using UBlock = Eigen::Map<Eigen::Matrix<S, Cf, C4>>;
+  using CUBlock = Eigen::Map<const Eigen::Matrix<S, Cf, C4>>;
+  using Vec = Eigen::Matrix<S, C4, 1>;
+  using FVec = Eigen::Matrix<S, Cf, 1>;
+
+  /// U = G g G^T for every (o, c') from the (Cf x 16C) kernel w.
+  template <class Wd>
+  static void transform_kernel(const Eigen::MatrixBase<Wd>& w, S* U) {
+    static_assert(Wd::RowsAtCompileTime == Cf && Wd::ColsAtCompileTime == 16 * C,
+                  "WinogradK4S2: the kernel must be (Cf x 16C).");
+    for (int py = 0; py < 2; ++py)
+      for (int px = 0; px < 2; ++px)
+        for (int c = 0; c < C; ++c) {
+          const int cp = (py * 2 + px) * C + c;
+          auto tap = [&](int a, int b) { return w.col(((2 * a + py) * 4 + 2 * b + px) * C + c); };
+          const FVec g00 = tap(0, 0), g01 = tap(0, 1), g10 = tap(1, 0), g11 = tap(1, 1);
+          auto u = [&](int xi) { return UBlock(U + static_cast<std::ptrdiff_t>(xi) * Cf * C4).col(cp); };
+          u(0) = g00;
+          u(1) = g00 + g01;
+          u(2) = g01;
+          u(3) = g00 + g10;
+          u(4) = (g00 + g01) + (g10 + g11);
+          u(5) = g01 + g11;
+          u(6) = g10;
+          u(7) = g10 + g11;
+          u(8) = g11;
+        }
+  }
+
+  /// dw (Cf x 16C) += G^T dU G (the adjoint of transform_kernel).
+  template <class DWd>
+  static void kernel_adjoint_add(const S* dU, const Eigen::MatrixBase<DWd>& dw_) {
+    auto& dw = pig::out(dw_);
+    for (int py = 0; py < 2; ++py)
+      for (int px = 0; px < 2; ++px)
+        for (int c = 0; c < C; ++c) {
+          const int cp = (py * 2 + px) * C + c;
+          auto du = [&](int xi) { return CUBlock(dU + static_cast<std::ptrdiff_t>(xi) * Cf * C4).col(cp); };
+          auto tap = [&](int a, int b) { return dw.col(((2 * a + py) * 4 + 2 * b + px) * C + c); };
+          const FVec d1 = du(1), d3 = du(3), d4 = du(4), d5 = du(5), d7 = du(7);
+          tap(0, 0) += (du(0) + d1) + (d3 + d4);
+          tap(0, 1) += (d1 + du(2)) + (d4 + d5);
+          tap(1, 0) += (d3 + d4) + (du(6) + d7);
+          tap(1, 1) += (d4 + d5) + (d7 + du(8));
+        }
+  }
+
+  /// V = B^T D B for every tile of N images (x: image n at x + n * x_stride).
+  template <int N>
+  static void transform_input(const S* x, std::ptrdiff_t x_stride, S* V) {
+    constexpr std::ptrdiff_t blk = static_cast<std::ptrdiff_t>(C4) * T * N;
+    for (int n = 0; n < N; ++n) {
+      const S* img = x + n * x_stride;
+      for (int ti = 0; ti < TH; ++ti)
+        for (int tj = 0; tj < TW; ++tj) {
+          Vec d[3][3];
+          for (int p = 0; p < 3; ++p)
+            for (int q = 0; q < 3; ++q) gather(img, 2 * ti + p, 2 * tj + q, d[p][q]);
+          // Rows (p), then columns (q): t0 = d0 - d1, t1 = d1, t2 = d2 - d1.
+          Vec t[3][3];
+          for (int q = 0; q < 3; ++q) {
+            t[0][q] = d[0][q] - d[1][q];
+            t[1][q] = d[1][q];
+            t[2][q] = d[2][q] - d[1][q];
+          }
+          S* col = V + (static_cast<std::ptrdiff_t>(n) * T + ti * TW + tj) * C4;
+          for (int r = 0; r < 3; ++r) {
+            Eigen::Map<Vec>(col + (3 * r + 0) * blk) = t[r][0] - t[r][1];
+            Eigen::Map<Vec>(col + (3 * r + 1) * blk) = t[r][1];
+            Eigen::Map<Vec>(col + (3 * r + 2) * blk) = t[r][2] - t[r][1];
+          }
+        }
+    }
+  }
+
+  /// dx += B dV B^T of every tile, added onto the pixels the tiles read
+  /// (the adjoint of transform_input; padding drops).
+  template <int N>
+  static void input_adjoint_add(const S* dV, S* dx, std::ptrdiff_t dx_stride) {
+    constexpr std::ptrdiff_t blk = static_cast<std::ptrdiff_t>(C4) * T * N;
+    for (int n = 0; n < N; ++n) {
+      S* img = dx + n * dx_stride;
+      for (int ti = 0; ti < TH; ++ti)
+        for (int tj = 0; tj < TW; ++tj) {
+          const S* col = dV + (static_cast<std::ptrdiff_t>(n) * T + ti * TW + tj) * C4;
+          // Columns (s -> q), then rows (r -> p): e0 = v0, e1 = v1 - v0 - v2, e2 = v2.
+          Vec e[3][3];
+          for (int r = 0; r < 3; ++r) {
+            const Eigen::Map<const Vec> v0(col + (3 * r + 0) * blk), v1(col + (3 * r + 1) * blk),
+                v2(col + (3 * r + 2) * blk);
+            e[r][0] = v0;
+            e[r][1] = v1 - v0 - v2;
+            e[r][2] = v2;
+          }
+          for (int q = 0; q < 3; ++q) {
+            scatter_add(img, 2 * ti + 0, 2 * tj + q, e[0][q]);
+            scatter_add(img, 2 * ti + 1, 2 * tj + q, Vec(e[1][q] - e[0][q] - e[2][q]));
+            scatter_add(img, 2 * ti + 2, 2 * tj + q, e[2][q]);
+          }
+        }
+    }
+  }
+
+  /// y = A^T M A of every tile (or y += when Accumulate), y: image n at y + n * y_stride.
+  template <int N, bool Accumulate>
+  static void transform_output(const S* M, S* y, std::ptrdiff_t y_stride) {
+    constexpr std::ptrdiff_t blk = static_cast<std::ptrdiff_t>(Cf) * T * N;
+    for (int n = 0; n < N; ++n) {
+      S* img = y + n * y_stride;
+      for (int ti = 0; ti < TH; ++ti)
+        for (int tj = 0; tj < TW; ++tj) {
+          const S* col = M + (static_cast<std::ptrdiff_t>(n) * T + ti * TW + tj) * Cf;
+          auto m = [&](int xi) { return Eigen::Map<const FVec>(col + xi * blk); };
+          const FVec m1 = m(1), m3 = m(3), m4 = m(4), m5 = m(5), m7 = m(7);
+          const FVec e00 = (m(0) + m1) + (m3 + m4), e01 = (m1 + m(2)) + (m4 + m5);
+          const FVec e10 = (m3 + m4) + (m(6) + m7), e11 = (m4 + m5) + (m7 + m(8));
+          put<Accumulate>(img, 2 * ti, 2 * tj, e00);
+          put<Accumulate>(img, 2 * ti, 2 * tj + 1, e01);
+          put<Accumulate>(img, 2 * ti + 1, 2 * tj, e10);
+          put<Accumulate>(img, 2 * ti + 1, 2 * tj + 1, e11);
+        }
+    }
+  }
+
+  /// dM = A dY A^T of every tile (the adjoint of transform_output).
+  template <int N>
+  static void output_adjoint(const S* dy, std::ptrdiff_t dy_stride, S* dM) {
+    constexpr std::ptrdiff_t blk = static_cast<std::ptrdiff_t>(Cf) * T * N;
+    for (int n = 0; n < N; ++n) {
+      const S* img = dy + n * dy_stride;
+      for (int ti = 0; ti < TH; ++ti)
+        for (int tj = 0; tj < TW; ++tj) {
+          auto at = [&](int i, int j) {
+            return Eigen::Map<const FVec>(img + (static_cast<std::ptrdiff_t>(i) * Wo + j) * Cf);
+          };
+          const FVec y00 = at(2 * ti, 2 * tj), y01 = at(2 * ti, 2 * tj + 1);
+          const FVec y10 = at(2 * ti + 1, 2 * tj), y11 = at(2 * ti + 1, 2 * tj + 1);
+          S* col = dM + (static_cast<std::ptrdiff_t>(n) * T + ti * TW + tj) * Cf;
+          auto m = [&](int xi) { return Eigen::Map<FVec>(col + xi * blk); };
+          m(0) = y00;
+          m(1) = y00 + y01;
+          m(2) = y01;
+          m(3) = y00 + y10;
+          m(4) = (y00 + y01) + (y10 + y11);
+          m(5) = y01 + y11;
+          m(6) = y10;
+          m(7) = y10 + y11;
+          m(8) = y11;
+        }
+    }
+  }
+
+  /// The 9 point GEMMs of a block of N images.
+  /// forward: M_xi = U_xi V_xi.
+  template <int N>
+  static void multiply(const S* U, const S* V, S* M) {
+    for (int xi = 0; xi < 9; ++xi)
+      gemm(Eigen::Map<Eigen::Matrix<S, Cf, T * N>>(M + xi * std::ptrdiff_t(Cf) * T * N),
+           CUBlock(U + xi * std::ptrdiff_t(Cf) * C4),
+           Eigen::Map<const Eigen::Matrix<S, C4, T * N>>(V + xi * std::ptrdiff_t(C4) * T * N));
+  }
+  /// input adjoint: dV_xi = U_xi^T dM_xi.
+  template <int N>
+  static void multiply_adjoint(const S* U, const S* dM, S* dV) {
+    for (int xi = 0; xi < 9; ++xi)
+      gemm(Eigen::Map<Eigen::Matrix<S, C4, T * N>>(dV + xi * std::ptrdiff_t(C4) * T * N),
+           CUBlock(U + xi * std::ptrdiff_t(Cf) * C4).transpose(),
+           Eigen::Map<const Eigen::Matrix<S, Cf, T * N>>(dM + xi * std::ptrdiff_t(Cf) * T * N));
+  }
+  /// kernel adjoint: dU_xi += dM_xi V_xi^T.
+  template <int N>
+  static void multiply_kernel_grad(const S* dM, const S* V, S* dU) {
+    for (int xi = 0; xi < 9; ++xi)
+      gemm(UBlock(dU + xi * std::ptrdiff_t(Cf) * C4),
+           Eigen::Map<const Eigen::Matrix<S, Cf, T * N>>(dM + xi * std::ptrdiff_t(Cf) * T * N),
+           Eigen::Map<const Eigen::Matrix<S, C4, T * N>>(V + xi * std::ptrdiff_t(C4) * T * N).transpose(), S(1),
+           S(1));
+  }
+
+ private:
+  /// d = X'[u, v]: input rows 2u-1 and 2u, columns 2v-1 and 2v (zero outside).
+  static void gather(const S* img, int u, int v, Vec& d) {
+    for (int py = 0; py < 2; ++py) {
+      const int h = 2 * u - 1 + py;
+      auto dst = d.template segment<2 * C>(py * 2 * C);
+      if (h < 0 || h >= H) {
+        dst.setZero();
+        continue;
+      }
+      const S* row = img + static_cast<std::ptrdiff_t>(h) * W * C;
+      if (v == 0) {
+        dst.template head<C>().setZero();
+        dst.template tail<C>() = Eigen::Map<const Eigen::Matrix<S, C, 1>>(row);
+      } else if (v == Wo) {
+        dst.template head<C>() = Eigen::Map<const Eigen::Matrix<S, C, 1>>(row + (W - 1) * C);
+        dst.template tail<C>().setZero();
+      } else {
+        dst = Eigen::Map<const Eigen::Matrix<S, 2 * C, 1>>(row + (2 * v - 1) * C);
+      }
+    }
+  }
+  /// X'[u, v] += e, dropping the padding.
+  static void scatter_add(S* img, int u, int v, const Vec& e) {
+    for (int py = 0; py < 2; ++py) {
+      const int h = 2 * u - 1 + py;
+      if (h < 0 || h >= H) continue;
+      const auto src = e.template segment<2 * C>(py * 2 * C);
+      S* row = img + static_cast<std::ptrdiff_t>(h) * W * C;
+      if (v == 0)
+        Eigen::Map<Eigen::Matrix<S, C, 1>>(row) += src.template tail<C>();
+      else if (v == Wo)
+        Eigen::Map<Eigen::Matrix<S, C, 1>>(row + (W - 1) * C) += src.template head<C>();
+      else
+        Eigen::Map<Eigen::Matrix<S, 2 * C, 1>>(row + (2 * v - 1) * C) += src;
+    }
+  }
+  template <bool Accumulate>
+  static void put(S* img, int i, int j, const FVec& e) {
+    Eigen::Map<FVec> dst(img + (static_cast<std::ptrdiff_t>(i) * Wo + j) * Cf);
+    if constexpr (Accumulate)
+      dst += e;
+    else
+      dst = e;
+  }
+};
+
+}  // namespace pig::nn::detail
