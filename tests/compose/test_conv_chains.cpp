@@ -108,9 +108,11 @@ std::vector<double> ref_decoder(const typename Dec::Params& p, const std::vector
   return x;
 }
 
-template <class S, int Depth, int Size, int B>
+using pig::nn::ConvAlgo;
+
+template <class S, int Depth, int Size, int B, ConvAlgo Algo = ConvAlgo::Auto>
 void check_encoder_forward(double tol) {
-  using Enc = pig::nn::ImageEncoder<S, Depth, Size>;
+  using Enc = pig::nn::ImageEncoder<S, Depth, Size, 3, 4, Algo>;
   auto p = std::make_unique<Bound<typename Enc::Params>>();
   auto io = std::make_unique<Bound<IO<S, Enc::in_size, Enc::out_size, B>>>();
   auto ws = std::make_unique<Bound<typename Enc::template Workspace<B>>>();
@@ -130,9 +132,9 @@ void check_encoder_forward(double tol) {
   }
 }
 
-template <class S, int Depth, int Feat, int Size, int B>
+template <class S, int Depth, int Feat, int Size, int B, ConvAlgo Algo = ConvAlgo::Auto>
 void check_decoder_forward(double tol) {
-  using Dec = pig::nn::ImageDecoder<S, Depth, Feat, Size>;
+  using Dec = pig::nn::ImageDecoder<S, Depth, Feat, Size, 3, 4, Algo>;
   auto p = std::make_unique<Bound<typename Dec::Params>>();
   auto io = std::make_unique<Bound<IO<S, Feat, Dec::out_size, B>>>();
   auto ws = std::make_unique<Bound<typename Dec::template Workspace<B>>>();
@@ -161,9 +163,12 @@ TEST_CASE("image_encoder: forward matches the chain of naive references") {
   SUBCASE("16x16x3, depth 4, batch 1 (double)") { check_encoder_forward<double, 4, 16, 1>(1e-12); }
   SUBCASE("64x64x3, depth 2, batch 1 (double)") { check_encoder_forward<double, 2, 64, 1>(1e-12); }
   SUBCASE("64x64x3, depth 2, batch 3 (float)") { check_encoder_forward<float, 2, 64, 3>(2e-4); }
-  SUBCASE("16x16x3, depth 8, batch 4 (double; stage 1 in Winograd form)") {
-    static_assert(pig::nn::ImageEncoder<double, 8, 16>::Stage<1>::Conv::winograd<4>, "stage 1 must run Winograd");
-    check_encoder_forward<double, 8, 16, 4>(1e-12);
+  SUBCASE("16x16x3, depth 4, batch 3, every stage in Winograd form (double)") {
+    check_encoder_forward<double, 4, 16, 3, ConvAlgo::Winograd>(1e-12);
+  }
+  SUBCASE("64x64x3, depth 16 (Small), batch 2, Auto (float)") {
+    static_assert(pig::nn::ImageEncoder<float, 16, 64>::Stage<1>::Conv::winograd<2>, "stage 1: 256 tiles, Winograd");
+    check_encoder_forward<float, 16, 64, 2>(2e-4);
   }
 }
 
@@ -174,16 +179,16 @@ TEST_CASE("image_decoder: forward matches the chain of naive references") {
   SUBCASE("16x16x3, depth 4, batch 1 (double)") { check_decoder_forward<double, 4, 10, 16, 1>(1e-12); }
   SUBCASE("64x64x3, depth 2, batch 1 (double)") { check_decoder_forward<double, 2, 24, 64, 1>(1e-12); }
   SUBCASE("64x64x3, depth 2, batch 3 (float)") { check_decoder_forward<float, 2, 24, 64, 3>(2e-4); }
-  SUBCASE("16x16x3, depth 8, batch 4 (double; stage 0 in Winograd form)") {
-    static_assert(pig::nn::ImageDecoder<double, 8, 10, 16>::Stage<0>::Conv::winograd<4>, "stage 0 must run Winograd");
-    check_decoder_forward<double, 8, 10, 16, 4>(1e-12);
+  SUBCASE("16x16x3, depth 4, batch 1, every stage in Winograd form (double)") {
+    check_decoder_forward<double, 4, 10, 16, 1, ConvAlgo::Winograd>(1e-12);
   }
 }
 
 namespace {
-template <int Depth, int B>
-void check_encoder_gradients(std::uint64_t seed, double tol) {
-  using Enc = pig::nn::ImageEncoder<double, Depth, 16>;
+template <ConvAlgo Algo>
+void check_encoder_gradients(std::uint64_t seed) {
+  using Enc = pig::nn::ImageEncoder<double, 4, 16, 3, 4, Algo>;
+  constexpr int B = 3;
   auto p = std::make_unique<Bound<typename Enc::Params>>();
   auto g = std::make_unique<Bound<typename Enc::Grads>>();
   auto io = std::make_unique<Bound<IO<double, Enc::in_size, Enc::out_size, B>>>();
@@ -203,26 +208,21 @@ void check_encoder_gradients(std::uint64_t seed, double tol) {
   // Every stage's tensors get checked: all of them, not a random subset.
   const auto r = pig::test::check_gradient(p->buffer.data(), g->buffer.data(), p->buffer.size(), loss, 1e-5,
                                            p->buffer.size());
-  CHECK(r.max_rel_error < tol);
+  CHECK(r.max_rel_error < 1e-6);
   CHECK(r.nonzero > r.checked / 2);
 }
 }  // namespace
 
-TEST_CASE("image_encoder: backward matches central differences (double, 16x16x3)") {
-  SUBCASE("depth 4, batch 3") { check_encoder_gradients<4, 3>(21, 1e-6); }
-  SUBCASE("depth 8, batch 4 (stage 1 in Winograd form)") {
-    static_assert(pig::nn::ImageEncoder<double, 8, 16>::Stage<1>::Conv::winograd<4>, "stage 1 must run Winograd");
-    // The difference quotients of this wider chain are noisier: with stage 1
-    // forced onto im2col the same check's worst error is 2.3e-6 (1.7e-6 in
-    // Winograd form). The transforms' own checks are the layer tests'.
-    check_encoder_gradients<8, 4>(23, 5e-6);
-  }
+TEST_CASE("image_encoder: backward matches central differences (double, 16x16x3, depth 4)") {
+  SUBCASE("Auto (im2col at these sizes)") { check_encoder_gradients<ConvAlgo::Auto>(21); }
+  SUBCASE("every stage in Winograd form") { check_encoder_gradients<ConvAlgo::Winograd>(21); }
 }
 
 namespace {
-template <int Depth, int B>
+template <ConvAlgo Algo>
 void check_decoder_gradients(std::uint64_t seed) {
-  using Dec = pig::nn::ImageDecoder<double, Depth, 10, 16>;
+  using Dec = pig::nn::ImageDecoder<double, 4, 10, 16, 3, 4, Algo>;
+  constexpr int B = 3;
   auto p = std::make_unique<Bound<typename Dec::Params>>();
   auto g = std::make_unique<Bound<typename Dec::Grads>>();
   auto io = std::make_unique<Bound<IO<double, 10, Dec::out_size, B>>>();
@@ -250,12 +250,9 @@ void check_decoder_gradients(std::uint64_t seed) {
 }
 }  // namespace
 
-TEST_CASE("image_decoder: backward matches central differences (double, 16x16x3)") {
-  SUBCASE("depth 4, batch 3") { check_decoder_gradients<4, 3>(22); }
-  SUBCASE("depth 8, batch 4 (stage 0 in Winograd form)") {
-    static_assert(pig::nn::ImageDecoder<double, 8, 10, 16>::Stage<0>::Conv::winograd<4>, "stage 0 must run Winograd");
-    check_decoder_gradients<8, 4>(24);
-  }
+TEST_CASE("image_decoder: backward matches central differences (double, 16x16x3, depth 4)") {
+  SUBCASE("Auto (im2col at these sizes)") { check_decoder_gradients<ConvAlgo::Auto>(22); }
+  SUBCASE("every stage in Winograd form") { check_decoder_gradients<ConvAlgo::Winograd>(22); }
 }
 
 namespace {

@@ -27,13 +27,16 @@
 /// the GEMM. The kernel layout (Cout x K), K = (kh, kw, cin), is JAX's HWIO
 /// kernel read in row-major order, so checkpoints map without a transpose.
 ///
-/// Winograd. Where the layer is wide enough (Cin >= 8, output sizes even and
-/// at least 16 output tiles per block), ConvAlgo::Auto computes the same
+/// Winograd. Where the layer is wide enough (Cin >= 8, output sizes even) and
+/// a call covers at least 64 output tiles of 2x2 (over its whole batch: the
+/// kernel is transformed once per call), ConvAlgo::Auto computes the same
 /// convolution as a Winograd F(2x2, 2x2) product instead (winograd_k4s2.hpp):
 /// 9/16 of the GEMM work, the same result up to rounding. The encoder's first
 /// stage (3 channels) and batch-1 layers with few tiles stay on im2col, where
-/// the transforms would cost more than they save. ConvAlgo::Im2col and
-/// ConvAlgo::Winograd force one form (tests compare the two).
+/// the transforms cost more than they save (BM_Conv in bench/bench_conv.cpp:
+/// at batch 1 the 8x8x64 -> 128 stage, 4 tiles, takes 149 us in Winograd form
+/// against 113 us). ConvAlgo::Im2col and ConvAlgo::Winograd force one form
+/// (tests compare the two).
 ///
 /// Follows the contract of layer.hpp. Cache<B> is forward's scratch (one batch
 /// block: the patch matrix, or the Winograd transforms and the transformed
@@ -226,7 +229,7 @@ struct Conv2D {
   template <int B>
   static constexpr bool winograd =
       Algo == ConvAlgo::Winograd ||
-      (Algo == ConvAlgo::Auto && Wino::applicable && Cin >= 8 && Wino::T * wino_block<B> >= 16);
+      (Algo == ConvAlgo::Auto && Wino::applicable && Cin >= 8 && Wino::T * B >= 64);
   /// Images per scratch block for a batch of B.
   template <int B>
   static constexpr int block = winograd<B> ? wino_block<B> : detail::block_images<S>(K * P, B);

@@ -27,7 +27,7 @@
 /// and backward is the mirror image: Q = im2col(dY), dWt += Q X^T, dX += Wt^T Q.
 /// Winograd. The layer is the adjoint of Conv2D<S, 2H, 2W, Cout, Cin> with
 /// kernel Wt^T, so its Winograd form (ConvAlgo::Auto where Cout >= 8, H and W
-/// even and there are at least 16 tiles per block) runs that convolution's
+/// are even and a call covers at least 64 tiles, as in Conv2D) runs that convolution's
 /// transforms backwards: forward is Conv2D's input gradient, the input
 /// gradient is Conv2D's forward, and the kernel gradients coincide
 /// (winograd_k4s2.hpp). The decoder's last stage (3 channels) stays on im2col.
@@ -76,7 +76,7 @@ struct ConvTranspose2D {
   template <int B>
   static constexpr bool winograd =
       Algo == ConvAlgo::Winograd ||
-      (Algo == ConvAlgo::Auto && Wino::applicable && Cout >= 8 && Wino::T * wino_block<B> >= 16);
+      (Algo == ConvAlgo::Auto && Wino::applicable && Cout >= 8 && Wino::T * B >= 64);
   /// Images per scratch block for a batch of B.
   template <int B>
   static constexpr int block = winograd<B> ? wino_block<B> : detail::block_images<S>(K * P, B);

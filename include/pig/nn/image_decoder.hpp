@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 /// \file
-/// ImageDecoder<S, Depth, Feat, Size, Cout, MinRes>: DreamerV3 2023
+/// ImageDecoder<S, Depth, Feat, Size, Cout, MinRes, Algo>: DreamerV3 2023
 /// `ImageDecoderResnet` with `cnn_blocks: 0` (algo.md §2):
 ///
 ///     x = Linear(f) + b  -> (MinRes, MinRes, Depth * 2^(n-1))    no norm, no act
@@ -15,8 +15,9 @@
 /// ConvT padding and kernel orientation: conv_transpose2d.hpp.
 ///
 /// Batches are columns: f (Feat x B), img (Size*Size*Cout x B). As in the
-/// encoder, each stage runs in batch blocks (conv GEMM, then LN + SiLU while
-/// the block is in cache), backward walks the stages in reverse per block,
+/// encoder, each stage runs in batch blocks (conv GEMM or its Winograd form,
+/// Algo as in the encoder, then LN + SiLU while the block is in cache),
+/// backward walks the stages in reverse per block,
 /// and Workspace<B> (heap, allocated once) holds every intermediate, so
 /// forward and backward allocate nothing. Backward returns dL/df (+=), which
 /// flows into the RSSM features.
@@ -37,7 +38,7 @@
 
 namespace pig::nn {
 
-template <class S, int Depth, int Feat, int Size = 64, int Cout = 3, int MinRes = 4>
+template <class S, int Depth, int Feat, int Size = 64, int Cout = 3, int MinRes = 4, ConvAlgo Algo = ConvAlgo::Auto>
 struct ImageDecoder {
   static_assert(Size > MinRes && (Size & (Size - 1)) == 0 && (MinRes & (MinRes - 1)) == 0,
                 "ImageDecoder: Size and MinRes must be powers of two with Size > MinRes.");
@@ -55,7 +56,7 @@ struct ImageDecoder {
     static constexpr int size = MinRes << I;  ///< input height and width
     static constexpr int cin = Depth << (num_stages - 1 - I);
     static constexpr int cout = last ? Cout : (Depth << (last ? 0 : num_stages - 2 - I));
-    using Conv = ConvTranspose2D<S, size, size, cin, cout, last>;
+    using Conv = ConvTranspose2D<S, size, size, cin, cout, last, Algo>;
     using Norm = ChannelNorm<S, cout, 4 * size * size, true>;
   };
 

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 /// \file
-/// ImageEncoder<S, Depth, Size, Cin, MinRes>: DreamerV3 2023
+/// ImageEncoder<S, Depth, Size, Cin, MinRes, Algo>: DreamerV3 2023
 /// `ImageEncoderResnet` with `cnn_blocks: 0, resize: stride` (algo.md §2):
 ///
 ///     x = img - 0.5                                   (Size, Size, Cin), values in [0, 1]
@@ -15,8 +15,9 @@
 /// Batches are columns: img (Size*Size*Cin x B), e (out_size x B). Each stage
 /// runs over the batch in blocks of images (Conv2D::block<B>): im2col and the
 /// GEMM (or their Winograd form, conv2d.hpp, with the kernel transformed once
-/// per stage), then LayerNorm + SiLU on the block while it is still in cache, so
-/// the only full-batch traffic is the stored xhat / 1/sigma / stage outputs
+/// per stage; Algo is every stage's ConvAlgo), then LayerNorm + SiLU on the
+/// block while it is still in cache, so the only full-batch traffic is the
+/// stored xhat / 1/sigma / stage outputs
 /// backward needs. Backward walks the stages in reverse, block by block: the
 /// norm backward writes dz into a block scratch, then the conv's weight GEMM
 /// and input-gradient work consume it. No gradient is produced for
@@ -44,7 +45,7 @@ namespace detail {
 constexpr int log2_exact(int n) { return n <= 1 ? 0 : 1 + log2_exact(n / 2); }
 }  // namespace detail
 
-template <class S, int Depth, int Size = 64, int Cin = 3, int MinRes = 4>
+template <class S, int Depth, int Size = 64, int Cin = 3, int MinRes = 4, ConvAlgo Algo = ConvAlgo::Auto>
 struct ImageEncoder {
   static_assert(Size > MinRes && (Size & (Size - 1)) == 0 && (MinRes & (MinRes - 1)) == 0,
                 "ImageEncoder: Size and MinRes must be powers of two with Size > MinRes.");
@@ -59,7 +60,7 @@ struct ImageEncoder {
   template <int I>
   struct Stage {
     static constexpr int size = Size >> I;
-    using Conv = Conv2D<S, size, size, (I == 0 ? Cin : (Depth << (I == 0 ? 0 : I - 1))), (Depth << I)>;
+    using Conv = Conv2D<S, size, size, (I == 0 ? Cin : (Depth << (I == 0 ? 0 : I - 1))), (Depth << I), Algo>;
     using Norm = ChannelNorm<S, (Depth << I), Conv::P, true>;
   };
 
