@@ -10,7 +10,9 @@
 #   bash tools/learning_runs.sh snapshot        copy the pixel runs' metrics so far into docs/results/ and plot
 #
 # Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
-# Runs resume where they stopped when started again (pig train --resume).
+# Runs resume where they stopped when started again (pig train --resume). A run that
+# started on an earlier build resumes with it: runs/bin/<name>-s<seed>, when present, is
+# that run's copy of the pig binary it began with (another build sums in another order).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
@@ -19,9 +21,10 @@ pig=./build/tools/pig
 mkdir -p docs/results
 
 train() {  # name method obs steps seed [extra pig train flags]
-  local out=runs/$1-s$5 resume=()
+  local out=runs/$1-s$5 resume=() bin=$pig
   [ -f "$out/checkpoint.bin" ] && resume=(--resume)
-  $pig train --method "$2" --task SafetyPointGoal1 --preset small --obs "$3" --steps "$4" --seed "$5" \
+  [ -x "runs/bin/$1-s$5" ] && bin=runs/bin/$1-s$5
+  $bin train --method "$2" --task SafetyPointGoal1 --preset small --obs "$3" --steps "$4" --seed "$5" \
     --eval-every 5000 --eval-episodes 5 --log-every 1000 --checkpoint-every 10000 --cost-limit 25 \
     --out "$out" "${resume[@]}" "${@:6}"
 }
