@@ -228,8 +228,7 @@ struct Conv2D {
   /// Whether a batch of B runs in the Winograd form.
   template <int B>
   static constexpr bool winograd =
-      Algo == ConvAlgo::Winograd ||
-      (Algo == ConvAlgo::Auto && Wino::applicable && Cin >= 8 && Wino::T * B >= 64);
+      Algo == ConvAlgo::Winograd || (Algo == ConvAlgo::Auto && Wino::template pays<B>);
   /// Images per scratch block for a batch of B.
   template <int B>
   static constexpr int block = winograd<B> ? wino_block<B> : detail::block_images<S>(K * P, B);
@@ -255,19 +254,7 @@ struct Conv2D {
     }
   };
   template <int B>
-  struct WinogradScratch {
-    using Scalar = S;
-    Tensor<S, Wino::kernel_size> u, du;             // the transformed kernel and its gradient
-    Tensor<S, Wino::v_per_image, block<B>> v;       // transformed input tiles of one block
-    Tensor<S, Wino::m_per_image, block<B>> m;       // transformed output tiles of one block
-    template <class F>
-    void each(F&& f) {
-      f("u", u);
-      f("du", du);
-      f("v", v);
-      f("m", m);
-    }
-  };
+  using WinogradScratch = typename Wino::template Scratch<block<B>>;
 
  public:
   /// Forward's scratch for one batch block; its batch B fixes the form.

@@ -75,8 +75,7 @@ struct ConvTranspose2D {
   /// Whether a batch of B runs in the Winograd form.
   template <int B>
   static constexpr bool winograd =
-      Algo == ConvAlgo::Winograd ||
-      (Algo == ConvAlgo::Auto && Wino::applicable && Cout >= 8 && Wino::T * B >= 64);
+      Algo == ConvAlgo::Winograd || (Algo == ConvAlgo::Auto && Wino::template pays<B>);
   /// Images per scratch block for a batch of B.
   template <int B>
   static constexpr int block = winograd<B> ? wino_block<B> : detail::block_images<S>(K * P, B);
@@ -104,19 +103,7 @@ struct ConvTranspose2D {
     }
   };
   template <int B>
-  struct WinogradScratch {
-    using Scalar = S;
-    Tensor<S, Wino::kernel_size> u, du;        // the transformed kernel (of Wt^T) and its gradient
-    Tensor<S, Wino::v_per_image, block<B>> v;  // output-side (2H, 2W) tiles of one block
-    Tensor<S, Wino::m_per_image, block<B>> m;  // input-side (H, W) tiles of one block
-    template <class F>
-    void each(F&& f) {
-      f("u", u);
-      f("du", du);
-      f("v", v);
-      f("m", m);
-    }
-  };
+  using WinogradScratch = typename Wino::template Scratch<block<B>>;
 
  public:
   template <int B>

@@ -46,6 +46,7 @@
 #include <cstddef>
 
 #include "pig/core/gemm.hpp"
+#include "pig/core/tensor.hpp"
 
 namespace pig::nn::detail {
 
@@ -59,6 +60,31 @@ struct WinogradK4S2 {
   static constexpr int kernel_size = 9 * Cf * C4;  ///< U (or dU)
   static constexpr int v_per_image = 9 * C4 * T;
   static constexpr int m_per_image = 9 * Cf * T;
+
+  /// ConvAlgo::Auto's choice for a call over B images: at least 8 image
+  /// channels and 64 output tiles. The kernel is transformed once per call, so
+  /// below 64 tiles (batch 1 with 16 or 4) im2col is faster (bench/README.md,
+  /// BM_Conv); with 3 image channels the point GEMMs are 12 deep and a
+  /// prototype on 64x64x3 -> 16 gained 0.8-1.4x forward, 1.1x backward: not
+  /// worth a second form of the encoder's first and the decoder's last stage.
+  template <int B>
+  static constexpr bool pays = applicable && C >= 8 && T * B >= 64;
+
+  /// The scratch of one block of Nb images: U and dU, V, M.
+  template <int Nb>
+  struct Scratch {
+    using Scalar = S;
+    Tensor<S, kernel_size> u, du;  // the transformed kernel and its gradient
+    Tensor<S, v_per_image, Nb> v;  // transformed image-side tiles
+    Tensor<S, m_per_image, Nb> m;  // transformed feature-side tiles
+    template <class F>
+    void each(F&& f) {
+      f("u", u);
+      f("du", du);
+      f("v", v);
+      f("m", m);
+    }
+  };
 
   using UBlock = Eigen::Map<Eigen::Matrix<S, Cf, C4>>;
   using CUBlock = Eigen::Map<const Eigen::Matrix<S, Cf, C4>>;
@@ -75,17 +101,8 @@ struct WinogradK4S2 {
         for (int c = 0; c < C; ++c) {
           const int cp = (py * 2 + px) * C + c;
           auto tap = [&](int a, int b) { return w.col(((2 * a + py) * 4 + 2 * b + px) * C + c); };
-          const FVec g00 = tap(0, 0), g01 = tap(0, 1), g10 = tap(1, 0), g11 = tap(1, 1);
-          auto u = [&](int xi) { return UBlock(U + static_cast<std::ptrdiff_t>(xi) * Cf * C4).col(cp); };
-          u(0) = g00;
-          u(1) = g00 + g01;
-          u(2) = g01;
-          u(3) = g00 + g10;
-          u(4) = (g00 + g01) + (g10 + g11);
-          u(5) = g01 + g11;
-          u(6) = g10;
-          u(7) = g10 + g11;
-          u(8) = g11;
+          spread(FVec(tap(0, 0)), FVec(tap(0, 1)), FVec(tap(1, 0)), FVec(tap(1, 1)),
+                 [&](int xi) { return UBlock(U + static_cast<std::ptrdiff_t>(xi) * Cf * C4).col(cp); });
         }
   }
 
@@ -97,13 +114,14 @@ struct WinogradK4S2 {
       for (int px = 0; px < 2; ++px)
         for (int c = 0; c < C; ++c) {
           const int cp = (py * 2 + px) * C + c;
-          auto du = [&](int xi) { return CUBlock(dU + static_cast<std::ptrdiff_t>(xi) * Cf * C4).col(cp); };
           auto tap = [&](int a, int b) { return dw.col(((2 * a + py) * 4 + 2 * b + px) * C + c); };
-          const FVec d1 = du(1), d3 = du(3), d4 = du(4), d5 = du(5), d7 = du(7);
-          tap(0, 0) += (du(0) + d1) + (d3 + d4);
-          tap(0, 1) += (d1 + du(2)) + (d4 + d5);
-          tap(1, 0) += (d3 + d4) + (du(6) + d7);
-          tap(1, 1) += (d4 + d5) + (d7 + du(8));
+          FVec e00, e01, e10, e11;
+          contract([&](int xi) { return CUBlock(dU + static_cast<std::ptrdiff_t>(xi) * Cf * C4).col(cp); }, e00, e01,
+                   e10, e11);
+          tap(0, 0) += e00;
+          tap(0, 1) += e01;
+          tap(1, 0) += e10;
+          tap(1, 1) += e11;
         }
   }
 
@@ -172,10 +190,8 @@ struct WinogradK4S2 {
       for (int ti = 0; ti < TH; ++ti)
         for (int tj = 0; tj < TW; ++tj) {
           const S* col = M + (static_cast<std::ptrdiff_t>(n) * T + ti * TW + tj) * Cf;
-          auto m = [&](int xi) { return Eigen::Map<const FVec>(col + xi * blk); };
-          const FVec m1 = m(1), m3 = m(3), m4 = m(4), m5 = m(5), m7 = m(7);
-          const FVec e00 = (m(0) + m1) + (m3 + m4), e01 = (m1 + m(2)) + (m4 + m5);
-          const FVec e10 = (m3 + m4) + (m(6) + m7), e11 = (m4 + m5) + (m7 + m(8));
+          FVec e00, e01, e10, e11;
+          contract([&](int xi) { return Eigen::Map<const FVec>(col + xi * blk); }, e00, e01, e10, e11);
           put<Accumulate>(img, 2 * ti, 2 * tj, e00);
           put<Accumulate>(img, 2 * ti, 2 * tj + 1, e01);
           put<Accumulate>(img, 2 * ti + 1, 2 * tj, e10);
@@ -195,19 +211,9 @@ struct WinogradK4S2 {
           auto at = [&](int i, int j) {
             return Eigen::Map<const FVec>(img + (static_cast<std::ptrdiff_t>(i) * Wo + j) * Cf);
           };
-          const FVec y00 = at(2 * ti, 2 * tj), y01 = at(2 * ti, 2 * tj + 1);
-          const FVec y10 = at(2 * ti + 1, 2 * tj), y11 = at(2 * ti + 1, 2 * tj + 1);
           S* col = dM + (static_cast<std::ptrdiff_t>(n) * T + ti * TW + tj) * Cf;
-          auto m = [&](int xi) { return Eigen::Map<FVec>(col + xi * blk); };
-          m(0) = y00;
-          m(1) = y00 + y01;
-          m(2) = y01;
-          m(3) = y00 + y10;
-          m(4) = (y00 + y01) + (y10 + y11);
-          m(5) = y01 + y11;
-          m(6) = y10;
-          m(7) = y10 + y11;
-          m(8) = y11;
+          spread(FVec(at(2 * ti, 2 * tj)), FVec(at(2 * ti, 2 * tj + 1)), FVec(at(2 * ti + 1, 2 * tj)),
+                 FVec(at(2 * ti + 1, 2 * tj + 1)), [&](int xi) { return Eigen::Map<FVec>(col + xi * blk); });
         }
     }
   }
@@ -240,6 +246,30 @@ struct WinogradK4S2 {
   }
 
  private:
+  // G = A = [1 0; 1 1; 0 1]: the kernel transform G g G^T and the output
+  // adjoint A dY A^T are one map from 2x2 to 3x3 (spread), and the output
+  // transform A^T M A and the kernel adjoint G^T dU G its transpose (contract).
+  template <class At>
+  static void spread(const FVec& x00, const FVec& x01, const FVec& x10, const FVec& x11, At&& at) {
+    at(0) = x00;
+    at(1) = x00 + x01;
+    at(2) = x01;
+    at(3) = x00 + x10;
+    at(4) = (x00 + x01) + (x10 + x11);
+    at(5) = x01 + x11;
+    at(6) = x10;
+    at(7) = x10 + x11;
+    at(8) = x11;
+  }
+  template <class At>
+  static void contract(At&& m, FVec& e00, FVec& e01, FVec& e10, FVec& e11) {
+    const FVec m1 = m(1), m3 = m(3), m4 = m(4), m5 = m(5), m7 = m(7);
+    e00 = (m(0) + m1) + (m3 + m4);
+    e01 = (m1 + m(2)) + (m4 + m5);
+    e10 = (m3 + m4) + (m(6) + m7);
+    e11 = (m4 + m5) + (m7 + m(8));
+  }
+
   /// d = X'[u, v]: input rows 2u-1 and 2u, columns 2v-1 and 2v (zero outside).
   static void gather(const S* img, int u, int v, Vec& d) {
     for (int py = 0; py < 2; ++py) {
