@@ -202,6 +202,51 @@ TEST_CASE("trainer: interrupt and resume write the same metrics as an uninterrup
   CHECK(after >= 3);  // train lines at 1200 and 1400 and the eval at 1400 come from the resumed run
 }
 
+TEST_CASE("trainer: a crash between writing the replay and the checkpoint loses nothing") {
+  // save() replaces replay.bin before checkpoint.bin. A crash between the two
+  // leaves the newer replay beside the older checkpoint: resume must find the
+  // older replay (kept as replay.bin.prev) and go on exactly as the
+  // uninterrupted run does.
+  const std::string da = fresh_dir("trainer_crash_whole"), db = fresh_dir("trainer_crash");
+  {
+    const auto cfg = tiny_config(da);
+    pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
+    TinyTrainer tr(cfg);
+    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
+  }
+  const auto cb = tiny_config(db);
+  auto run_until = [&](bool resume, std::int64_t until) {
+    pig::train::prepare_run_dir(cb, Agent::WM::BT, resume);
+    TinyTrainer tr(cb);
+    if (resume) tr.resume();
+    std::atomic<bool> stop{false};
+    tr.on_progress = [&](const pig::train::Progress& p) {
+      if (p.env_steps >= until) stop = true;
+    };
+    REQUIRE(tr.run(&stop) == pig::train::RunEnd::Stopped);
+  };
+  run_until(false, 1108);
+  CHECK_FALSE(fs::exists(db + "/replay.bin.prev"));  // removed once the checkpoint is in place
+  fs::copy_file(db + "/checkpoint.bin", db + "/checkpoint.1108");
+  fs::copy_file(db + "/replay.bin", db + "/replay.1108");
+  run_until(true, 1208);
+  // The crash: the replay of 1208 in place, the checkpoint of 1108, the replay of 1108 as .prev.
+  fs::copy_file(db + "/checkpoint.1108", db + "/checkpoint.bin", fs::copy_options::overwrite_existing);
+  fs::rename(db + "/replay.1108", db + "/replay.bin.prev");
+  fs::remove(db + "/checkpoint.1108");
+  {
+    pig::train::prepare_run_dir(cb, Agent::WM::BT, true);
+    TinyTrainer tr(cb);
+    tr.resume();
+    CHECK(tr.env_steps() == 1108);
+    CHECK_FALSE(fs::exists(db + "/replay.bin.prev"));  // renamed back into place
+    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
+  }
+  const auto la = read_lines(da + "/metrics.jsonl"), lb = read_lines(db + "/metrics.jsonl");
+  REQUIRE(la.size() == lb.size());
+  for (std::size_t i = 0; i < la.size(); ++i) CHECK(without_rates(la[i]) == without_rates(lb[i]));
+}
+
 TEST_CASE("trainer: a directory holding another run is refused and left untouched") {
   const std::string dir = fresh_dir("trainer_refuse");
   auto a = tiny_config(dir);

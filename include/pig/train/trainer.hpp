@@ -206,7 +206,8 @@ inline void prepare_run_dir(const TrainConfig& c, int batch_steps, bool resume) 
                            "choose another --out, or repeat that run's flags to resume it.\n--- ", cfg.string(), "\n",
                            have, "--- this run\n", want);
       PIG_CHECK(resume, c.out, " already holds this run; pass --resume to continue it, or choose another --out");
-      PIG_CHECK(fs::exists(dir / "checkpoint.bin", ec) && fs::exists(dir / "replay.bin", ec),
+      PIG_CHECK(fs::exists(dir / "checkpoint.bin", ec) &&
+                    (fs::exists(dir / "replay.bin", ec) || fs::exists(dir / "replay.bin.prev", ec)),
                 c.out, " has no checkpoint.bin/replay.bin to resume from");
       return;
     }
@@ -411,18 +412,37 @@ class Trainer {
     const std::string ck_path = path("checkpoint.bin"), rp_path = path("replay.bin");
     ck_.load(ck_path);
     agent_->sync_from_checkpoint();
-    {
-      std::ifstream f(rp_path, std::ios::binary);
-      PIG_CHECK(f.good(), "resume: cannot open ", rp_path);
+    // replay.bin.prev is the replay of the checkpoint before, kept until the
+    // new checkpoint is in place (save()): when a crash left the new replay
+    // (or a torn one) beside the old checkpoint, the old replay is the match.
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const std::string prev_path = rp_path + ".prev";
+    auto read_replay = [&](const std::string& p) {
+      std::ifstream f(p, std::ios::binary);
+      PIG_CHECK(f.good(), "resume: cannot open ", p);
       replay_->read(f);
+      return replay_->total() == c_.replay_total;
+    };
+    bool match = false;
+    if (!fs::exists(prev_path, ec)) {
+      match = read_replay(rp_path);
+    } else {
+      try {
+        match = fs::exists(rp_path, ec) && read_replay(rp_path);
+      } catch (const pig::Error&) {
+        match = false;
+      }
+      if (!match && read_replay(prev_path)) {
+        match = true;
+        fs::rename(prev_path, rp_path);  // the pair is whole again
+      }
     }
-    PIG_CHECK(replay_->total() == c_.replay_total, "resume: ", rp_path, " holds ", replay_->total(),
-              " records but ", ck_path, " was saved at ", c_.replay_total, "; the two files are from different moments");
+    PIG_CHECK(match, "resume: ", rp_path, " holds ", replay_->total(), " records but ", ck_path, " was saved at ",
+              c_.replay_total, "; the two files are from different moments");
     ratio_.set_prev(c_.ratio_prev);
     // The metrics written after the checkpoint are rewritten by the resumed run.
-    namespace fs = std::filesystem;
     const fs::path mp(path("metrics.jsonl"));
-    std::error_code ec;
     if (fs::exists(mp, ec) && fs::file_size(mp) > c_.metrics_bytes) fs::resize_file(mp, c_.metrics_bytes);
     if (c_.in_episode) {
       env::AnyEnv& base = ObsKind::base(*env_);
@@ -735,6 +755,8 @@ class Trainer {
 
   /// replay.bin first (tmp + rename), then checkpoint.bin, which records the
   /// replay's record count so resume can tell a pair from different moments.
+  /// The replay it replaces stays as replay.bin.prev until the checkpoint is
+  /// renamed into place, so a crash at any point leaves a matching pair.
   void save() {
     if (cfg_.out.empty()) return;
     namespace fs = std::filesystem;
@@ -752,8 +774,11 @@ class Trainer {
       f.flush();
       PIG_CHECK(f.good(), "checkpoint: writing ", tmp, " failed");
     }
+    const std::string prev = rp + ".prev";
+    if (fs::exists(rp, ec)) fs::rename(rp, prev);
     fs::rename(tmp, rp);
     ck_.save(path("checkpoint.bin"));
+    fs::remove(prev, ec);
   }
 
   TrainConfig cfg_;
