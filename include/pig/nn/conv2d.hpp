@@ -76,6 +76,49 @@ constexpr int block_images(int per_image, int batch) {
   return n < 1 ? 1 : (n > batch ? batch : n);
 }
 
+/// The arithmetic form of a kernel-4, stride-2 layer for a call over B
+/// images, shared by Conv2D and ConvTranspose2D (which runs its Winograd form
+/// as the adjoint of a Conv2D): whether the Winograd form runs, how many images
+/// one scratch block holds, and that block's scratch. Wino is the layer's
+/// WinogradK4S2; K x P is one image's patch matrix (Conv2D's im2col of its
+/// input, ConvTranspose2D's patch-space output before col2im).
+template <class S, class Wino, ConvAlgo Algo, int K, int P>
+struct ConvForm {
+  template <int B>
+  static constexpr bool winograd = Algo == ConvAlgo::Winograd || (Algo == ConvAlgo::Auto && Wino::template pays<B>);
+
+ private:
+  // if constexpr: a shape the Winograd form does not apply to has no tiles,
+  // and its block size (a division by the per-image scratch) must not be computed.
+  template <int B>
+  static constexpr int block_for() {
+    if constexpr (winograd<B>)
+      return block_images<S>(Wino::v_per_image + Wino::m_per_image, B);
+    else
+      return block_images<S>(K * P, B);
+  }
+
+ public:
+  /// Images per scratch block for a batch of B.
+  template <int B>
+  static constexpr int block = block_for<B>();
+
+  /// The im2col form's scratch: one block's patch matrix.
+  template <int B>
+  struct Patches {
+    using Scalar = S;
+    Tensor<S, K, P * block<B>> col;
+    template <class F>
+    void each(F&& f) {
+      f("col", col);
+    }
+  };
+
+  /// One block's scratch in the form a batch of B runs in.
+  template <int B>
+  using Scratch = std::conditional_t<winograd<B>, typename Wino::template Scratch<block<B>>, Patches<B>>;
+};
+
 /// Calls f(std::integral_constant<int, N>{}, first) for consecutive blocks of
 /// Nb columns out of B, the last block holding the remainder B % Nb.
 template <int B, int Nb, class F>
@@ -220,18 +263,15 @@ struct Conv2D {
   static constexpr int in_channels = Cin, out_channels = Cout;
 
  private:
-  template <int B>
-  static constexpr int wino_block = Wino::applicable ? detail::block_images<S>(Wino::v_per_image + Wino::m_per_image, B)
-                                                     : 1;
+  using Form = detail::ConvForm<S, Wino, Algo, K, P>;
 
  public:
   /// Whether a batch of B runs in the Winograd form.
   template <int B>
-  static constexpr bool winograd =
-      Algo == ConvAlgo::Winograd || (Algo == ConvAlgo::Auto && Wino::template pays<B>);
+  static constexpr bool winograd = Form::template winograd<B>;
   /// Images per scratch block for a batch of B.
   template <int B>
-  static constexpr int block = winograd<B> ? wino_block<B> : detail::block_images<S>(K * P, B);
+  static constexpr int block = Form::template block<B>;
 
   struct Params {
     using Scalar = S;
@@ -243,23 +283,9 @@ struct Conv2D {
   };
   struct Grads : Params {};
 
- private:
-  template <int B>
-  struct Im2colScratch {
-    using Scalar = S;
-    Tensor<S, K, P * block<B>> col;  // (16 cin, pixels * block images) im2col
-    template <class F>
-    void each(F&& f) {
-      f("col", col);
-    }
-  };
-  template <int B>
-  using WinogradScratch = typename Wino::template Scratch<block<B>>;
-
- public:
   /// Forward's scratch for one batch block; its batch B fixes the form.
   template <int B>
-  struct Cache : std::conditional_t<winograd<B>, WinogradScratch<B>, Im2colScratch<B>> {};
+  struct Cache : Form::template Scratch<B> {};
   /// Backward's scratch (the same).
   template <int B>
   struct Workspace : Cache<B> {};

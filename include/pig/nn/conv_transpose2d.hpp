@@ -67,18 +67,15 @@ struct ConvTranspose2D {
   static constexpr bool has_bias = Bias;
 
  private:
-  template <int B>
-  static constexpr int wino_block = Wino::applicable ? detail::block_images<S>(Wino::v_per_image + Wino::m_per_image, B)
-                                                     : 1;
+  using Form = detail::ConvForm<S, Wino, Algo, K, P>;
 
  public:
   /// Whether a batch of B runs in the Winograd form.
   template <int B>
-  static constexpr bool winograd =
-      Algo == ConvAlgo::Winograd || (Algo == ConvAlgo::Auto && Wino::template pays<B>);
+  static constexpr bool winograd = Form::template winograd<B>;
   /// Images per scratch block for a batch of B.
   template <int B>
-  static constexpr int block = winograd<B> ? wino_block<B> : detail::block_images<S>(K * P, B);
+  static constexpr int block = Form::template block<B>;
 
   struct Params {
     using Scalar = S;
@@ -92,22 +89,10 @@ struct ConvTranspose2D {
   };
   struct Grads : Params {};
 
- private:
+  /// Forward's scratch for one batch block (im2col form: the patch-space
+  /// output Q in `col`); its batch B fixes the form.
   template <int B>
-  struct Im2colScratch {
-    using Scalar = S;
-    Tensor<S, K, P * block<B>> q;  // (16 cout, pixels * block images) patch-space output
-    template <class F>
-    void each(F&& f) {
-      f("q", q);
-    }
-  };
-  template <int B>
-  using WinogradScratch = typename Wino::template Scratch<block<B>>;
-
- public:
-  template <int B>
-  struct Cache : std::conditional_t<winograd<B>, WinogradScratch<B>, Im2colScratch<B>> {};
+  struct Cache : Form::template Scratch<B> {};
   template <int B>
   struct Workspace : Cache<B> {};
 
@@ -156,7 +141,7 @@ struct ConvTranspose2D {
         Wino::template input_adjoint_add<N>(c.v.data, y.data() + std::ptrdiff_t(b0) * y.outerStride(),
                                             y.outerStride());
       } else {
-        Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> q(c.q.data);
+        Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> q(c.col.data);
         //   Q (16 cout x P N) = Wt (16 cout x cin) * X (cin x P N)
         gemm(q, p.w.map(), detail::view_as<Cin, P * N>(x.template middleCols<N>(b0)));
         for (int b = 0; b < N; ++b)
@@ -222,7 +207,7 @@ struct ConvTranspose2D {
                                                    dx.outerStride());
         }
       } else {
-        Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> q(ws.q.data);
+        Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> q(ws.col.data);
         for (int b = 0; b < N; ++b)
           Geometry::im2col(dy.derived().data() + static_cast<std::ptrdiff_t>(b0 + b) * dy.outerStride(),
                            q.data() + static_cast<std::ptrdiff_t>(b) * K * P);
