@@ -105,11 +105,13 @@ int train_with(const TrainOptions& o) {
     const double span = std::chrono::duration<double>(now - window.front().first).count();
     const double rate = span > 0 ? double(p.env_steps - window.front().second) / span : 0;  // 0 until two samples
     const double eta = rate > 0 ? double(p.total_steps - p.env_steps) / rate : -1;
+    char rate_text[32] = "--";  // one sample (the first line of a phase) has no rate yet
+    if (rate > 0) std::snprintf(rate_text, sizeof rate_text, "%.1f", rate);
     char ep[96] = "no episode yet";
     if (p.has_episode) std::snprintf(ep, sizeof ep, "last ep return %.2f cost %.0f", p.last_return, p.last_cost);
-    std::fprintf(stderr, "%s  %lld/%lld env steps %5.1f%%  %.1f steps/s  ETA %s  %s%lld updates  %s  lambda %.3g%s",
+    std::fprintf(stderr, "%s  %lld/%lld env steps %5.1f%%  %s steps/s  ETA %s  %s%lld updates  %s  lambda %.3g%s",
                  terminal ? "\r" : "", static_cast<long long>(p.env_steps), static_cast<long long>(p.total_steps),
-                 100.0 * double(p.env_steps) / double(p.total_steps), rate, clock_text(eta).c_str(),
+                 100.0 * double(p.env_steps) / double(p.total_steps), rate_text, clock_text(eta).c_str(),
                  p.prefilling ? "prefill  " : "", static_cast<long long>(p.updates), ep, p.lambda,
                  terminal ? "   " : "\n");
     std::fflush(stderr);
