@@ -58,29 +58,19 @@ struct ImageDecoder {
     static constexpr int cout = last ? Cout : (Depth << (last ? 0 : num_stages - 2 - I));
     using Conv = ConvTranspose2D<S, size, size, cin, cout, last, Algo>;
     using Norm = ChannelNorm<S, cout, 4 * size * size, true>;
+    static constexpr bool normed = !last;
   };
 
   /// Parameters (or, with Grad, gradients) of stage I: conv.w (conv.b on the
   /// last stage), norm.scale and norm.bias on the others.
   template <int I, bool Grad>
-  struct StageSet {
-    using Scalar = S;
-    std::conditional_t<Grad, typename Stage<I>::Conv::Grads, typename Stage<I>::Conv::Params> conv;
-    std::conditional_t<Grad, typename Stage<I>::Norm::Grads, typename Stage<I>::Norm::Params> norm;
-    template <class F>
-    void each(F&& f) {
-      f("conv", conv);
-      if constexpr (!Stage<I>::last) f("norm", norm);
-    }
-  };
+  using StageSet = detail::ConvStageSet<Stage<I>, Grad>;
 
  private:
-  template <bool Grad, class Seq>
-  struct SetsOf;
-  template <bool Grad, int... I>
-  struct SetsOf<Grad, std::integer_sequence<int, I...>> {
-    using type = detail::TupleSet<S, StageSet<I, Grad>...>;
-  };
+  template <int I>
+  using ParamsAt = StageSet<I, false>;
+  template <int I>
+  using GradsAt = StageSet<I, true>;
   template <int B, int I>
   static constexpr int blk = Stage<I>::Conv::template block<B>;
 
@@ -89,7 +79,7 @@ struct ImageDecoder {
   struct Params {
     using Scalar = S;
     typename Linear::Params linear;
-    typename SetsOf<false, std::make_integer_sequence<int, num_stages>>::type stages;
+    detail::IndexedTupleSet<S, num_stages, ParamsAt> stages;
     template <class F>
     void each(F&& f) {
       f("linear", linear);
@@ -104,7 +94,7 @@ struct ImageDecoder {
   struct Grads {
     using Scalar = S;
     typename Linear::Grads linear;
-    typename SetsOf<true, std::make_integer_sequence<int, num_stages>>::type stages;
+    detail::IndexedTupleSet<S, num_stages, GradsAt> stages;
     template <class F>
     void each(F&& f) {
       f("linear", linear);
@@ -114,38 +104,16 @@ struct ImageDecoder {
     StageSet<I, true>& stage() { return std::get<I>(stages.items); }
   };
 
-  /// Activations and scratch of stage I for a batch of B.
+  /// Activations and scratch of stage I for a batch of B (the last stage,
+  /// without norm, writes img and keeps nothing of its own but the conv's scratch).
   template <int B, int I>
-  struct StageWork {
-    using Scalar = S;
-    using Conv = typename Stage<I>::Conv;
-    static constexpr bool last = Stage<I>::last;
-    static constexpr int R = last ? 1 : Conv::out_size;  // rows of the per-stage full-batch buffers
-    static constexpr int Bf = last ? 1 : B;
-    static constexpr int Nb = blk<B, I>;
-    Tensor<S, R, Bf> xhat;                                // (pixels*channels, batch) conv output, normalised in place
-    Tensor<S, last ? 1 : 4 * Stage<I>::size * Stage<I>::size, Bf> rstd;  // (pixels, batch) 1/sigma
-    Tensor<S, R, Bf> y;                                   // (pixels*channels, batch) silu output = next input
-    Tensor<S, R, Bf> dy;                                  // (pixels*channels, batch) dL/dy
-    Tensor<S, R, last ? 1 : Nb> dz;                       // (pixels*channels, block) dL/dz of one block
-    typename Conv::template Workspace<B> conv;            // the conv's scratch of one block (im2col or Winograd)
-    template <class F>
-    void each(F&& f) {
-      f("xhat", xhat);
-      f("rstd", rstd);
-      f("y", y);
-      f("dy", dy);
-      f("dz", dz);
-      f("conv", conv);
-    }
-  };
+  using StageWork = detail::ConvStageWork<S, Stage<I>, B>;
 
  private:
-  template <int B, class Seq>
-  struct WorkOf;
-  template <int B, int... I>
-  struct WorkOf<B, std::integer_sequence<int, I...>> {
-    using type = detail::TupleSet<S, StageWork<B, I>...>;
+  template <int B>
+  struct WorkAt {
+    template <int I>
+    using type = StageWork<B, I>;
   };
 
  public:
@@ -156,7 +124,7 @@ struct ImageDecoder {
     using Scalar = S;
     Tensor<S, Linear::out_size, B> a0;   // (MinRes²·top, batch) Linear output = stage 0 input
     Tensor<S, Linear::out_size, B> da0;  // (MinRes²·top, batch) dL/da0
-    typename WorkOf<B, std::make_integer_sequence<int, num_stages>>::type stages;
+    detail::IndexedTupleSet<S, num_stages, WorkAt<B>::template type> stages;
     Workspace() { warm_up_gemm<S>(); }
     template <class F>
     void each(F&& f) {

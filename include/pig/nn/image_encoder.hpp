@@ -43,6 +43,51 @@ namespace pig::nn {
 
 namespace detail {
 constexpr int log2_exact(int n) { return n <= 1 ? 0 : 1 + log2_exact(n / 2); }
+
+/// Parameters (or, with Grad, gradients) of one stage St of an image encoder
+/// or decoder: "conv.*", and "norm.scale", "norm.bias" where St::normed (the
+/// decoder's output stage has no norm).
+template <class St, bool Grad>
+struct ConvStageSet {
+  using Scalar = typename St::Conv::Scalar;
+  std::conditional_t<Grad, typename St::Conv::Grads, typename St::Conv::Params> conv;
+  std::conditional_t<Grad, typename St::Norm::Grads, typename St::Norm::Params> norm;
+  template <class F>
+  void each(F&& f) {
+    f("conv", conv);
+    if constexpr (St::normed) f("norm", norm);
+  }
+};
+
+/// Activations and scratch of one stage St of an image encoder or decoder for
+/// a batch of B. A normed stage keeps its conv output (normalised in place)
+/// and 1/sigma per pixel for the whole batch, and dL/dz for one batch block;
+/// every stage but the last keeps its output (the next stage's input) and
+/// that output's gradient (filled by the next stage's backward), while the
+/// last writes the chain's output instead. Unused members are 1x1.
+template <class S, class St, int B>
+struct ConvStageWork {
+  using Scalar = S;
+  using Conv = typename St::Conv;
+  static constexpr int Nb = Conv::template block<B>;
+  static constexpr int Rn = St::normed ? Conv::out_size : 1, Bn = St::normed ? B : 1;
+  static constexpr int Ry = St::last ? 1 : Conv::out_size, By = St::last ? 1 : B;
+  Tensor<S, Rn, Bn> xhat;                                   // (pixels*channels, batch)
+  Tensor<S, St::normed ? St::Norm::pixels : 1, Bn> rstd;    // (pixels, batch)
+  Tensor<S, Ry, By> y;                                      // (pixels*channels, batch) silu output
+  Tensor<S, Ry, By> dy;                                     // (pixels*channels, batch) dL/dy
+  Tensor<S, Rn, St::normed ? Nb : 1> dz;                    // (pixels*channels, block) dL/dz
+  typename Conv::template Workspace<B> conv;                // the conv's scratch of one block
+  template <class F>
+  void each(F&& f) {
+    f("xhat", xhat);
+    f("rstd", rstd);
+    f("y", y);
+    f("dy", dy);
+    f("dz", dz);
+    f("conv", conv);
+  }
+};
 }  // namespace detail
 
 template <class S, int Depth, int Size = 64, int Cin = 3, int MinRes = 4, ConvAlgo Algo = ConvAlgo::Auto>
@@ -62,28 +107,19 @@ struct ImageEncoder {
     static constexpr int size = Size >> I;
     using Conv = Conv2D<S, size, size, (I == 0 ? Cin : (Depth << (I == 0 ? 0 : I - 1))), (Depth << I), Algo>;
     using Norm = ChannelNorm<S, (Depth << I), Conv::P, true>;
+    static constexpr bool normed = true;
+    static constexpr bool last = I + 1 == num_stages;
   };
 
   /// Parameters (or, with Grad, gradients) of stage I: conv.w, norm.scale, norm.bias.
   template <int I, bool Grad>
-  struct StageSet {
-    using Scalar = S;
-    std::conditional_t<Grad, typename Stage<I>::Conv::Grads, typename Stage<I>::Conv::Params> conv;
-    std::conditional_t<Grad, typename Stage<I>::Norm::Grads, typename Stage<I>::Norm::Params> norm;
-    template <class F>
-    void each(F&& f) {
-      f("conv", conv);
-      f("norm", norm);
-    }
-  };
+  using StageSet = detail::ConvStageSet<Stage<I>, Grad>;
 
  private:
-  template <bool Grad, class Seq>
-  struct SetsOf;
-  template <bool Grad, int... I>
-  struct SetsOf<Grad, std::integer_sequence<int, I...>> {
-    using type = detail::TupleSet<S, StageSet<I, Grad>...>;
-  };
+  template <int I>
+  using ParamsAt = StageSet<I, false>;
+  template <int I>
+  using GradsAt = StageSet<I, true>;
   template <int B, int I>
   static constexpr int blk = Stage<I>::Conv::template block<B>;
 
@@ -91,7 +127,7 @@ struct ImageEncoder {
   /// Tensors "stages.<i>.conv.w", "stages.<i>.norm.scale", "stages.<i>.norm.bias".
   struct Params {
     using Scalar = S;
-    typename SetsOf<false, std::make_integer_sequence<int, num_stages>>::type stages;
+    detail::IndexedTupleSet<S, num_stages, ParamsAt> stages;
     template <class F>
     void each(F&& f) {
       f("stages", stages);
@@ -104,7 +140,7 @@ struct ImageEncoder {
   /// Same layout as Params.
   struct Grads {
     using Scalar = S;
-    typename SetsOf<true, std::make_integer_sequence<int, num_stages>>::type stages;
+    detail::IndexedTupleSet<S, num_stages, GradsAt> stages;
     template <class F>
     void each(F&& f) {
       f("stages", stages);
@@ -113,38 +149,15 @@ struct ImageEncoder {
     StageSet<I, true>& stage() { return std::get<I>(stages.items); }
   };
 
-  /// Activations and scratch of stage I for a batch of B.
+  /// Activations and scratch of stage I for a batch of B (its output is e on the last stage).
   template <int B, int I>
-  struct StageWork {
-    using Scalar = S;
-    using Conv = typename Stage<I>::Conv;
-    static constexpr bool last = I + 1 == num_stages;
-    static constexpr int Nb = blk<B, I>;
-    Tensor<S, Conv::out_size, B> xhat;  // (pixels*channels, batch) conv output, normalised in place
-    Tensor<S, Conv::P, B> rstd;         // (pixels, batch) 1/sigma per pixel
-    // (pixels*channels, batch) silu output = next stage's input; the last stage writes e instead.
-    Tensor<S, last ? 1 : Conv::out_size, last ? 1 : B> y;
-    // (pixels*channels, batch) dL/dy, filled by the next stage's backward (unused for the last).
-    Tensor<S, last ? 1 : Conv::out_size, last ? 1 : B> dy;
-    Tensor<S, Conv::out_size, Nb> dz;  // (pixels*channels, block) dL/dz of one block
-    typename Conv::template Workspace<B> conv;  // the conv's scratch of one block (im2col or Winograd)
-    template <class F>
-    void each(F&& f) {
-      f("xhat", xhat);
-      f("rstd", rstd);
-      f("y", y);
-      f("dy", dy);
-      f("dz", dz);
-      f("conv", conv);
-    }
-  };
+  using StageWork = detail::ConvStageWork<S, Stage<I>, B>;
 
  private:
-  template <int B, class Seq>
-  struct WorkOf;
-  template <int B, int... I>
-  struct WorkOf<B, std::integer_sequence<int, I...>> {
-    using type = detail::TupleSet<S, StageWork<B, I>...>;
+  template <int B>
+  struct WorkAt {
+    template <int I>
+    using type = StageWork<B, I>;
   };
 
  public:
@@ -153,7 +166,7 @@ struct ImageEncoder {
   template <int B>
   struct Workspace {
     using Scalar = S;
-    typename WorkOf<B, std::make_integer_sequence<int, num_stages>>::type stages;
+    detail::IndexedTupleSet<S, num_stages, WorkAt<B>::template type> stages;
     Tensor<S, in_size, blk<B, 0>> x0;  // (Size*Size*Cin, block) img - 0.5 of one block
     Workspace() { warm_up_gemm<S>(); }
     template <class F>

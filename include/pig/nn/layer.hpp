@@ -148,6 +148,18 @@ struct TupleSet {
   }
 };
 
+/// TupleSet<S, Item<0>, ..., Item<N-1>>: the sets of a chain whose stages are
+/// different types (the image encoder's and decoder's parameters, gradients
+/// and workspaces, stage by stage).
+template <class S, int N, template <int> class Item, class = std::make_integer_sequence<int, N>>
+struct IndexedTupleSetOf;
+template <class S, int N, template <int> class Item, int... I>
+struct IndexedTupleSetOf<S, N, Item, std::integer_sequence<int, I...>> {
+  using type = TupleSet<S, Item<I>...>;
+};
+template <class S, int N, template <int> class Item>
+using IndexedTupleSet = typename IndexedTupleSetOf<S, N, Item>::type;
+
 /// Truncated standard normal on [-2, 2] by rejection (about 95% accepted).
 inline double truncated_normal2(Rng& rng) {
   for (;;) {
