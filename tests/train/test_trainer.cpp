@@ -104,6 +104,29 @@ double number(const std::map<std::string, std::string>& kv, const std::string& k
   return std::stod(it->second);
 }
 
+/// Runs a fresh Tiny trainer in cfg.out to the end: the uninterrupted run that
+/// an interrupted one is compared with.
+void run_whole(const pig::train::TrainConfig& cfg) {
+  pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
+  TinyTrainer tr(cfg);
+  REQUIRE(tr.run() == pig::train::RunEnd::Finished);
+}
+
+/// Runs a Tiny trainer in cfg.out, fresh or resumed from its checkpoint, until
+/// it has `until` env steps, then stops it as SIGINT does (checkpoint written);
+/// returns the env steps it stopped at.
+std::int64_t run_until(const pig::train::TrainConfig& cfg, bool resume, std::int64_t until) {
+  pig::train::prepare_run_dir(cfg, Agent::WM::BT, resume);
+  TinyTrainer tr(cfg);
+  if (resume) tr.resume();
+  std::atomic<bool> stop{false};
+  tr.on_progress = [&](const pig::train::Progress& p) {
+    if (p.env_steps >= until) stop = true;
+  };
+  REQUIRE(tr.run(&stop) == pig::train::RunEnd::Stopped);
+  return tr.env_steps();
+}
+
 /// VectorObs that writes noise over the privileged vector: what the actor does
 /// must not depend on it.
 struct NoisyPrivileged : Lidar {
@@ -165,26 +188,12 @@ TEST_CASE("trainer: a short Tiny lidar run stays finite and writes parseable met
 
 TEST_CASE("trainer: interrupt and resume write the same metrics as an uninterrupted run") {
   const std::string da = fresh_dir("trainer_whole"), db = fresh_dir("trainer_resumed");
-  {
-    const auto cfg = tiny_config(da);
-    pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
-    TinyTrainer tr(cfg);
-    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
-  }
+  run_whole(tiny_config(da));
   const auto cb = tiny_config(db);
-  {
-    pig::train::prepare_run_dir(cb, Agent::WM::BT, false);
-    TinyTrainer tr(cb);
-    std::atomic<bool> stop{false};
-    // Mid-episode and mid-log-period: the resume must replay the episode's actions.
-    tr.on_progress = [&](const pig::train::Progress& p) {
-      if (p.env_steps >= 1108) stop = true;
-    };
-    REQUIRE(tr.run(&stop) == pig::train::RunEnd::Stopped);
-    CHECK(tr.env_steps() == 1108);
-    // Lines written after the checkpoint (as a crash would leave) are dropped on resume.
-    std::ofstream(db + "/metrics.jsonl", std::ios::app) << "{\"step\": 9999, \"kind\": \"train\"}\n";
-  }
+  // Mid-episode and mid-log-period: the resume must replay the episode's actions.
+  CHECK(run_until(cb, false, 1108) == 1108);
+  // Lines written after the checkpoint (as a crash would leave) are dropped on resume.
+  std::ofstream(db + "/metrics.jsonl", std::ios::app) << "{\"step\": 9999, \"kind\": \"train\"}\n";
   {
     pig::train::prepare_run_dir(cb, Agent::WM::BT, true);
     TinyTrainer tr(cb);
@@ -208,28 +217,13 @@ TEST_CASE("trainer: a crash between writing the replay and the checkpoint loses 
   // older replay (kept as replay.bin.prev) and go on exactly as the
   // uninterrupted run does.
   const std::string da = fresh_dir("trainer_crash_whole"), db = fresh_dir("trainer_crash");
-  {
-    const auto cfg = tiny_config(da);
-    pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
-    TinyTrainer tr(cfg);
-    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
-  }
+  run_whole(tiny_config(da));
   const auto cb = tiny_config(db);
-  auto run_until = [&](bool resume, std::int64_t until) {
-    pig::train::prepare_run_dir(cb, Agent::WM::BT, resume);
-    TinyTrainer tr(cb);
-    if (resume) tr.resume();
-    std::atomic<bool> stop{false};
-    tr.on_progress = [&](const pig::train::Progress& p) {
-      if (p.env_steps >= until) stop = true;
-    };
-    REQUIRE(tr.run(&stop) == pig::train::RunEnd::Stopped);
-  };
-  run_until(false, 1108);
+  REQUIRE(run_until(cb, false, 1108) == 1108);
   CHECK_FALSE(fs::exists(db + "/replay.bin.prev"));  // removed once the checkpoint is in place
   fs::copy_file(db + "/checkpoint.bin", db + "/checkpoint.1108");
   fs::copy_file(db + "/replay.bin", db + "/replay.1108");
-  run_until(true, 1208);
+  REQUIRE(run_until(cb, true, 1208) == 1208);
   // The crash: the replay of 1208 in place, the checkpoint of 1108, the replay of 1108 as .prev.
   fs::copy_file(db + "/checkpoint.1108", db + "/checkpoint.bin", fs::copy_options::overwrite_existing);
   fs::rename(db + "/replay.1108", db + "/replay.bin.prev");
