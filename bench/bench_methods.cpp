@@ -8,6 +8,8 @@
 //                                        (Twisted Imagination for the PIG methods)
 //   BM_ControllerStep/Small              one deploy::Controller::step from a 64x64
 //                                        frame (uint8 -> encoder -> posterior -> actor)
+//   BM_ControllerLatency/Small           the same step() after an untimed prepare()
+//                                        (the prior step run between frames)
 //
 // Methods: safedreamer, pigdreamer, pig_norep, informed_dreamer, scaffolder
 // (its actor-critic update is both of its actor-critics: the target actor in
@@ -189,5 +191,40 @@ void BM_ControllerStep_Small(benchmark::State& state) {
       10);
 }
 BENCHMARK(BM_ControllerStep_Small)->Name("BM_ControllerStep/Small")->Unit(benchmark::kMicrosecond);
+
+/// The frame-to-action latency when the controller runs prepare() (the prior
+/// step, which needs no frame) between frames, as a control loop can while the
+/// actuators act: only step() is timed. allocs counts prepare() and step().
+void BM_ControllerLatency_Small(benchmark::State& state) {
+  static const auto r = std::make_unique<ControllerRig>();
+  const auto one = [&] {
+    if (r->t++ % 250 == 0) r->ctl->reset();
+    r->ctl->prepare();
+  };
+  for (int i = 0; i < 10; ++i) {
+    one();
+    r->ctl->step(r->frame.get());
+  }
+  // Counted around the controller's calls only: Pause/ResumeTiming may allocate.
+  std::uint64_t allocs = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    std::uint64_t a0 = pig::test::alloc_count();
+    one();
+    allocs += pig::test::alloc_count() - a0;
+    state.ResumeTiming();
+    a0 = pig::test::alloc_count();
+    benchmark::DoNotOptimize(r->ctl->step(r->frame.get()));
+    benchmark::ClobberMemory();
+    allocs += pig::test::alloc_count() - a0;
+  }
+  const double iters = static_cast<double>(state.iterations());
+  state.counters["FLOPS"] = benchmark::Counter(
+      F::policy_flops(F::encoder_macs().total, F::embed_size()) - 2 * F::img_step_macs(),
+      benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["allocs"] =
+      benchmark::Counter(static_cast<double>(allocs) / (iters > 0 ? iters : 1));
+}
+BENCHMARK(BM_ControllerLatency_Small)->Name("BM_ControllerLatency/Small")->Unit(benchmark::kMicrosecond);
 
 }  // namespace

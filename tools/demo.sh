@@ -10,7 +10,7 @@
 # episodes every 2000 env steps, with a live progress line. Then it evaluates the
 # final checkpoint, plots runs/demo/curves.png, exports the deployed controller
 # (encoder, naive RSSM, actor) to runs/demo/policy.bin, drives the environment
-# with that file from the camera alone (per-step latency percentiles), and
+# with that file from the camera alone (latency percentiles), and
 # renders an episode's camera and top-down frames into runs/render-demo/.
 # A short demo, not a learning run: docs/results/ holds those.
 set -euo pipefail

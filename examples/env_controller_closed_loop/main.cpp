@@ -1,8 +1,11 @@
 // SPDX-License-Identifier: MIT
 // The deployed controller in a closed loop: load a file written by
 // `pig export`, drive the environment from the 64x64 camera alone, and report
-// episode return and cost and the per-step latency percentiles of the
-// controller (encoder + naive RSSM posterior + actor, batch 1).
+// episode return and cost and the controller's latency percentiles (batch 1):
+// frame to action (step(): encoder + naive RSSM posterior + actor), and the
+// prior step that prepare() runs before the frame is needed. A control loop
+// runs prepare() while the actuators act; this one runs it just before step()
+// and times the two apart.
 //
 //   example_env_controller_closed_loop POLICY.bin [TASK] [EPISODES] [small|tiny]
 //
@@ -30,8 +33,10 @@ int run(const std::string& file, const std::string& task, int episodes) {
   pig::env::VisionEnv<Res> vision(std::move(env));
   std::vector<std::uint8_t> image(static_cast<std::size_t>(Res) * Res * 3);
   const pig::env::VisionObs obs{image.data(), nullptr, nullptr};  // no privileged output requested
-  std::vector<double> lat_us;
+  std::vector<double> lat_us, prep_us;
   lat_us.reserve(static_cast<std::size_t>(episodes) * 1000);
+  prep_us.reserve(static_cast<std::size_t>(episodes) * 1000);
+  const auto us = [](auto a, auto b) { return std::chrono::duration<double, std::micro>(b - a).count(); };
   double ret_sum = 0, cost_sum = 0;
   for (int ep = 0; ep < episodes; ++ep) {
     vision.reset(static_cast<std::uint64_t>(1000 + ep), obs);
@@ -40,9 +45,12 @@ int run(const std::string& file, const std::string& task, int episodes) {
     int steps = 0;
     for (;;) {
       const auto t0 = std::chrono::steady_clock::now();
-      const float* a = ctl.step(image.data());
+      ctl.prepare();
       const auto t1 = std::chrono::steady_clock::now();
-      lat_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+      const float* a = ctl.step(image.data());
+      const auto t2 = std::chrono::steady_clock::now();
+      prep_us.push_back(us(t0, t1));
+      lat_us.push_back(us(t1, t2));
       const auto r = vision.step(a, obs);
       ret += r.reward;
       cost += r.cost;
@@ -53,12 +61,16 @@ int run(const std::string& file, const std::string& task, int episodes) {
     ret_sum += ret;
     cost_sum += cost;
   }
-  std::sort(lat_us.begin(), lat_us.end());
-  auto pct = [&](double q) { return lat_us[std::min(lat_us.size() - 1, static_cast<std::size_t>(q * double(lat_us.size())))]; };
   std::printf("%s: mean return %.3f, mean cost %.1f over %d episodes\n", task.c_str(), ret_sum / episodes,
               cost_sum / episodes, episodes);
-  std::printf("controller step latency over %zu steps (us): p50 %.1f  p90 %.1f  p99 %.1f  max %.1f\n", lat_us.size(),
-              pct(0.50), pct(0.90), pct(0.99), lat_us.back());
+  const auto report = [](const char* what, std::vector<double>& v) {
+    std::sort(v.begin(), v.end());
+    const auto pct = [&](double q) { return v[std::min(v.size() - 1, static_cast<std::size_t>(q * double(v.size())))]; };
+    std::printf("%s over %zu steps (us): p50 %.1f  p90 %.1f  p99 %.1f  max %.1f\n", what, v.size(), pct(0.50),
+                pct(0.90), pct(0.99), v.back());
+  };
+  report("controller frame-to-action latency, step()", lat_us);
+  report("controller prior step between frames, prepare()", prep_us);
   return 0;
 }
 

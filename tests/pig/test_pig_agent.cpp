@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -239,6 +240,48 @@ TEST_CASE("controller: export and reload give the training-time policy's actions
   Ctl empty;
   CHECK_THROWS_WITH_AS(empty.step(obs), doctest::Contains("no controller file"), pig::Error);
   for (const char* n : {"/policy.bin", "/corrupt.bin", "/agent.ckpt"}) std::remove((dir + n).c_str());
+}
+
+TEST_CASE("controller: prepare() between frames changes no action; a refused frame changes no state") {
+  const std::string path = std::string(PIG_TEST_DATA_DIR) + "/policy_prepare.bin";
+  Pig agent({}, 9);
+  Batch b;
+  pig::Rng rng(5);
+  pig::test::fill_batch(b, rng);
+  agent.train(b);
+  using Ctl = pig::deploy::Controller<pig::model::Tiny, Vec5>;
+  Ctl::save(path, agent.world_model().set.codec.enc, agent.world_model().set.rssm, agent.actor_critic().actor.set);
+  for (bool sample : {false, true}) {
+    CAPTURE(sample);
+    Ctl plain(path, {sample, 77}), early(path, {sample, 77});
+    CHECK_THROWS_WITH_AS(Ctl().prepare(), doctest::Contains("no controller file"), pig::Error);
+    const float bad[5] = {0, 0, std::numeric_limits<float>::infinity(), 0, 0};
+    std::size_t allocs = 0;
+    for (int t = 0; t < 40; ++t) {
+      CAPTURE(t);
+      float obs[5];
+      for (int i = 0; i < 5; ++i) obs[i] = float(std::cos(0.7 * t + 2 * i));
+      if (t == 25) {  // a reset after prepare() must drop the prepared step
+        early.prepare();
+        plain.reset();
+        early.reset();
+      }
+      if (t == 12) {  // refused after its prepare(); the next frame finds the state as it was
+        early.prepare();
+        CHECK_THROWS_WITH_AS(early.step(bad), doctest::Contains("NaN or Inf"), pig::Error);
+      }
+      pig::test::AllocScope scope;
+      early.prepare();
+      if (t % 3 == 0) early.prepare();  // a second call does nothing
+      const float* e = early.step(obs);
+      allocs += scope.count();
+      const float* p = plain.step(obs);
+      REQUIRE(e[0] == p[0]);
+      REQUIRE(e[1] == p[1]);
+    }
+    CHECK(allocs == 0);
+  }
+  std::remove(path.c_str());
 }
 
 }  // namespace test_pig_agent

@@ -119,8 +119,16 @@ class Policy {
   /// the (naive) RSSM and the actor (deploy/controller.hpp).
   void act(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
            const typename Actor::Params& actor, const bool* is_first, Rng& rng, bool sample, float* actions) {
+    prepare(rssm, is_first);
+    act_prepared(enc, rssm, actor, rng, sample, actions);
+  }
+
+  /// The first half of act(), which needs no observation: the initial state
+  /// for the columns that start an episode, then h' = img_step(h, z, a_prev).
+  /// It draws nothing from the RNG, so running it early (a controller does so
+  /// between frames) changes no result.
+  void prepare(const typename R::Params& rssm, const bool* is_first) {
     Work& w = work_->set;
-    PIG_CHECK(w.obs.map().allFinite(), "Policy::act: the observation holds NaN or Inf");
     bool any_first = false;
     for (int c = 0; c < W; ++c) any_first = any_first || is_first[c];
     if (any_first) {
@@ -132,8 +140,16 @@ class Policy {
           w.a_prev.map().col(c).setZero();
         }
     }
-    Codec::encode_enc(enc, w.obs.map(), w.embed.map(), w.enc);
     R::img_step(rssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
+  }
+
+  /// The second half, after prepare() on the same state: encode obs(), the
+  /// posterior on h', the actor. Each prepare() serves one act_prepared().
+  void act_prepared(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
+                    const typename Actor::Params& actor, Rng& rng, bool sample, float* actions) {
+    Work& w = work_->set;
+    PIG_CHECK(w.obs.map().allFinite(), "Policy::act: the observation holds NaN or Inf");
+    Codec::encode_enc(enc, w.obs.map(), w.embed.map(), w.enc);
     R::posterior(rssm, w.img.h.map(), w.embed.map(), w.post);
     detail::act_from_posterior<typename R::Dist, Actor, Normal>(actor, w, rng, sample);
     for (int i = 0; i < A * W; ++i) actions[i] = static_cast<float>(w.a_prev.data[i]);

@@ -10,6 +10,12 @@
 ///     e = Enc^-(o);  h' = img_step(h, z, a_prev);  z' = mode | sample of post(h', e)
 ///     a = mode | sample of π(·|[h'; z']);  a_env = clip(a, −1, 1)
 ///
+/// The prior step needs no frame, so prepare() can run it in the time
+/// between an action going out and the next frame coming in; step() then
+/// runs only the encoder, the posterior and the actor, which shortens the
+/// frame-to-action latency by the prior step's share and gives the same
+/// actions (the prior step draws nothing from the RNG).
+///
 /// It needs pig::pig only (Eigen; no Box2D, no libpng): an embedded target
 /// links nothing else. Construction allocates (parameters, workspace, GEMM
 /// scratch); step() allocates nothing.
@@ -110,7 +116,20 @@ class Controller {
   /// Starts a new episode: the next step() begins from the learned initial state.
   void reset() {
     first_ = true;
+    prepared_ = false;
     rng_ = Rng(opt_.seed);
+  }
+
+  /// Runs the frame-independent part of the next step now (the learned
+  /// initial state after reset(), then h' = img_step(h, z, a_prev)). Optional:
+  /// step() runs it itself when it has not been called since the last step;
+  /// calling it twice does the work once.
+  void prepare() {
+    PIG_CHECK(loaded_, "Controller::prepare: no controller file loaded");
+    if (prepared_) return;
+    const bool first[1] = {first_};
+    policy_->prepare(params_->set.rssm, first);
+    prepared_ = true;
   }
 
   /// One control step from a camera frame: Obs bytes, HWC, as the camera
@@ -136,9 +155,10 @@ class Controller {
  private:
   const float* act() {
     PIG_CHECK(loaded_, "Controller::step: no controller file loaded");
-    const bool first[1] = {first_};
-    policy_->act(params_->set.enc, params_->set.rssm, params_->set.actor, first, rng_, opt_.sample, action_);
+    prepare();
+    policy_->act_prepared(params_->set.enc, params_->set.rssm, params_->set.actor, rng_, opt_.sample, action_);
     first_ = false;
+    prepared_ = false;
     return action_;
   }
 
@@ -167,6 +187,7 @@ class Controller {
   std::unique_ptr<Bound<Params>> params_;
   std::unique_ptr<Pol> policy_;
   bool first_ = true;
+  bool prepared_ = false;  // policy_ holds h' for the state after the last step
   bool loaded_ = false;
   float action_[A] = {};
 };
