@@ -10,9 +10,10 @@
 #   bash tools/learning_runs.sh snapshot        copy the pixel runs' metrics so far into docs/results/ and plot
 #
 # Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
-# Runs resume where they stopped when started again (pig train --resume). A run that
-# started on an earlier build resumes with it: runs/bin/<name>-s<seed>, when present, is
-# that run's copy of the pig binary it began with (another build sums in another order).
+# Runs resume where they stopped when started again (pig train --resume). A run pinned
+# to a build resumes with it: runs/bin/<name>-s<seed>, when present, is that run's copy of
+# a pig binary (another build sums in another order; docs/results/README.md says which
+# build each part of a committed run used).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null

@@ -69,8 +69,8 @@ int run(const std::string& file, const std::string& task, int episodes) {
     std::printf("%s over %zu steps (us): p50 %.1f  p90 %.1f  p99 %.1f  max %.1f\n", what, v.size(), pct(0.50),
                 pct(0.90), pct(0.99), v.back());
   };
-  report("controller frame-to-action latency, step()", lat_us);
-  report("controller prior step between frames, prepare()", prep_us);
+  report("controller step() (frame to action) latency", lat_us);
+  report("controller prepare() (between frames) latency", prep_us);
   return 0;
 }
 

@@ -242,7 +242,7 @@ TEST_CASE("controller: export and reload give the training-time policy's actions
   for (const char* n : {"/policy.bin", "/corrupt.bin", "/agent.ckpt"}) std::remove((dir + n).c_str());
 }
 
-TEST_CASE("controller: prepare() between frames changes no action; a refused frame changes no state") {
+TEST_CASE("controller: prepare() between frames changes no action, a refused frame changes no state") {
   const std::string path = std::string(PIG_TEST_DATA_DIR) + "/policy_prepare.bin";
   Pig agent({}, 9);
   Batch b;
