@@ -31,6 +31,27 @@ namespace pig::agent {
 
 namespace detail {
 
+/// The first half of a control step, shared by Policy and ExplorePolicy
+/// (agent/scaffolder.hpp): the learned initial state for the columns that
+/// start an episode (a_prev = 0), then h' = img_step(h, z, a_prev) into w.img.
+/// It needs no observation and draws nothing from the RNG.
+template <class R, class Work>
+void prior_step(const typename R::Params& rssm, const bool* is_first, Work& w) {
+  constexpr int W = std::remove_reference_t<decltype(w.h)>::cols;
+  bool any_first = false;
+  for (int c = 0; c < W; ++c) any_first = any_first || is_first[c];
+  if (any_first) {
+    R::initial(rssm, w.init);
+    for (int c = 0; c < W; ++c)
+      if (is_first[c]) {
+        w.h.map().col(c) = w.init.h0.map().col(0);
+        w.z.map().col(c) = w.init.z0.map().col(0);
+        w.a_prev.map().col(c).setZero();
+      }
+  }
+  R::img_step(rssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
+}
+
 /// The second half of a control step, shared by Policy and ExplorePolicy
 /// (agent/scaffolder.hpp) once img_step and the posterior have filled w.img and
 /// w.post: draw z' (or take its mode), carry h', form the actor's input [h'; z'],
@@ -123,24 +144,11 @@ class Policy {
     act_prepared(enc, rssm, actor, rng, sample, actions);
   }
 
-  /// The first half of act(), which needs no observation: the initial state
-  /// for the columns that start an episode, then h' = img_step(h, z, a_prev).
+  /// The first half of act(), which needs no observation (detail::prior_step).
   /// It draws nothing from the RNG, so running it early (a controller does so
   /// between frames) changes no result.
   void prepare(const typename R::Params& rssm, const bool* is_first) {
-    Work& w = work_->set;
-    bool any_first = false;
-    for (int c = 0; c < W; ++c) any_first = any_first || is_first[c];
-    if (any_first) {
-      R::initial(rssm, w.init);
-      for (int c = 0; c < W; ++c)
-        if (is_first[c]) {
-          w.h.map().col(c) = w.init.h0.map().col(0);
-          w.z.map().col(c) = w.init.z0.map().col(0);
-          w.a_prev.map().col(c).setZero();
-        }
-    }
-    R::img_step(rssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
+    detail::prior_step<R>(rssm, is_first, work_->set);
   }
 
   /// The second half, after prepare() on the same state: encode obs(), the

@@ -138,16 +138,11 @@ class ExplorePolicy {
     for (int i = 0; i < PrivN; ++i) w.priv(i, 0) = S(priv[i]);
     PIG_CHECK(w.obs.map().allFinite() && w.priv.map().allFinite(),
               "ExplorePolicy::act: the observation or the privileged vector holds NaN or Inf");
-    if (is_first) {
-      RP::initial(wm.prssm, w.init);
-      w.h.map() = w.init.h0.map();
-      w.z.map() = w.init.z0.map();
-      w.a_prev.map().setZero();
-    }
+    const bool first[1] = {is_first};
+    detail::prior_step<RP>(wm.prssm, first, w);
     PCodec::encode_enc(wm.pcodec.enc, w.priv.map(), w.embed.map().template topRows<EP>(), w.penc);
     if constexpr (WM::V::full_obs)
       Codec::encode_enc(wm.fcodec.enc, w.obs.map(), w.embed.map().template bottomRows<EPF - EP>(), w.enc);
-    RP::img_step(wm.prssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
     RP::posterior(wm.prssm, w.img.h.map(), w.embed.map(), w.post);
     detail::act_from_posterior<typename RP::Dist, Actor, Normal>(actor, w, rng, sample);
     for (int i = 0; i < A; ++i) action[i] = static_cast<float>(w.a_prev.data[i]);
