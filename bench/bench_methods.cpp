@@ -197,33 +197,13 @@ BENCHMARK(BM_ControllerStep_Small)->Name("BM_ControllerStep/Small")->Unit(benchm
 /// actuators act: only step() is timed. allocs counts prepare() and step().
 void BM_ControllerLatency_Small(benchmark::State& state) {
   static const auto r = std::make_unique<ControllerRig>();
-  const auto one = [&] {
-    if (r->t++ % 250 == 0) r->ctl->reset();
-    r->ctl->prepare();
-  };
-  for (int i = 0; i < 10; ++i) {
-    one();
-    r->ctl->step(r->frame.get());
-  }
-  // Counted around the controller's calls only: Pause/ResumeTiming may allocate.
-  std::uint64_t allocs = 0;
-  for (auto _ : state) {
-    state.PauseTiming();
-    std::uint64_t a0 = pig::test::alloc_count();
-    one();
-    allocs += pig::test::alloc_count() - a0;
-    state.ResumeTiming();
-    a0 = pig::test::alloc_count();
-    benchmark::DoNotOptimize(r->ctl->step(r->frame.get()));
-    benchmark::ClobberMemory();
-    allocs += pig::test::alloc_count() - a0;
-  }
-  const double iters = static_cast<double>(state.iterations());
-  state.counters["FLOPS"] = benchmark::Counter(
-      F::policy_flops(F::encoder_macs().total, F::embed_size()) - 2 * F::img_step_macs(),
-      benchmark::Counter::kIsIterationInvariantRate);
-  state.counters["allocs"] =
-      benchmark::Counter(static_cast<double>(allocs) / (iters > 0 ? iters : 1));
+  pig::bench::run(
+      state, F::policy_flops(F::encoder_macs().total, F::embed_size()) - 2 * F::img_step_macs(),
+      [&] {
+        if (r->t++ % 250 == 0) r->ctl->reset();
+        r->ctl->prepare();
+      },
+      [&] { benchmark::DoNotOptimize(r->ctl->step(r->frame.get())); }, 10);
 }
 BENCHMARK(BM_ControllerLatency_Small)->Name("BM_ControllerLatency/Small")->Unit(benchmark::kMicrosecond);
 
