@@ -128,8 +128,15 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
            COMMAND ${cli_pig} train --method safedreamer --preset tiny --obs lidar --steps 1100 --train-ratio 10
                    --eval-every 0 --log-every 500 --seed 2 --out ${CMAKE_CURRENT_BINARY_DIR}/data_cli/progress)
   set_tests_properties("cli: progress into a pipe is whole lines" PROPERTIES FIXTURES_REQUIRED pig_cli_clean
-                       PASS_REGULAR_EXPRESSION "\n  1100/1100 env steps 100.0%[^\n]* updates [^\n]*lambda [^\n]*\n"
+                       FIXTURES_SETUP pig_cli_progress PASS_REGULAR_EXPRESSION "\n  1100/1100 env steps 100.0%[^\n]* updates [^\n]*lambda [^\n]*\n"
                        FAIL_REGULAR_EXPRESSION "\r")
+  # Resuming the finished run appends a second segments.jsonl line; each names the
+  # binary by the digest sha256sum prints for it.
+  add_test(NAME "cli: segments.jsonl lists each process on a run with its binary's SHA-256"
+           COMMAND sh -c "\"$0\" train --method safedreamer --preset tiny --obs lidar --steps 1100 --train-ratio 10 --eval-every 0 --log-every 500 --seed 2 --quiet --out \"$1\" --resume && /usr/bin/python3 -c 'import hashlib, json, sys; seg = [json.loads(l) for l in open(sys.argv[1] + \"/segments.jsonl\")]; sha = hashlib.sha256(open(sys.argv[2], \"rb\").read()).hexdigest(); print(seg); sys.exit(0 if [(s[\"from_step\"], s[\"resumed\"]) for s in seg] == [(0, False), (1100, True)] and all(s[\"binary_sha256\"] == sha for s in seg) else 1)' \"$1\" \"$0\""
+                   ${cli_pig} ${CMAKE_CURRENT_BINARY_DIR}/data_cli/progress)
+  set_tests_properties("cli: segments.jsonl lists each process on a run with its binary's SHA-256" PROPERTIES
+                       FIXTURES_REQUIRED pig_cli_progress)
   add_test(NAME "cli: eval" COMMAND ${cli_pig} eval --run ${cli_run} --episodes 2 --seed 3)
   set_tests_properties("cli: eval" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "return .* \\+- ")
   add_test(NAME "cli: plot" COMMAND ${cli_pig} plot ${cli_run} --out ${cli_run}/curves.png --cost-limit 2)

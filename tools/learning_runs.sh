@@ -104,12 +104,14 @@ case "${1:-}" in
   snapshot)
     # A pixel run outlasts a working session (8-11 h of one core), and runs/ lives only on the
     # machine that ran it: the metrics and config of every pixel run under runs/, finished or
-    # not, go to docs/results/<run>.metrics.jsonl and .config.json (the checkpoint and replay,
+    # not, go to docs/results/<run>.metrics.jsonl, .config.json and, where a build that
+    # writes it began or resumed the run, .segments.jsonl (the checkpoint and replay,
     # hundreds of MB, stay behind), and the comparison is plotted from the seeds there so far.
     for dir in runs/{pig,sd}-pixels-s{0,1,2}; do
       [ -f "$dir/metrics.jsonl" ] || continue
       cp "$dir/metrics.jsonl" "docs/results/${dir#runs/}.metrics.jsonl"
       cp "$dir/config.json" "docs/results/${dir#runs/}.config.json"
+      if [ -f "$dir/segments.jsonl" ]; then cp "$dir/segments.jsonl" "docs/results/${dir#runs/}.segments.jsonl"; fi
     done
     plot_pixels "so far"
     ;;

@@ -22,6 +22,7 @@
 
 #include "commands.hpp"
 #include "methods.hpp"
+#include "segments.hpp"
 #include "pig/deploy/controller.hpp"
 #include "pig/model/image_codec.hpp"
 #include "pig/model/config.hpp"
@@ -71,6 +72,7 @@ int train_with(const TrainOptions& o) {
   Tr tr(c);  // validates the task's layout against the model before DIR is touched
   train::prepare_run_dir(c, Agent::WM::BT, o.resume);
   if (o.resume) tr.resume();
+  append_segment(c.out, tr.env_steps(), tr.updates(), o.resume);
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
   const std::int64_t start_steps = tr.env_steps();

@@ -6,6 +6,7 @@
 //   DIR/metrics.jsonl    "train", "episode" and "eval" lines (tools/plot.py reads them)
 //   DIR/checkpoint.bin   agent + trainer state, every --checkpoint-every steps, at the end and on SIGINT/SIGTERM
 //   DIR/replay.bin       the replay ring, saved with every checkpoint
+//   DIR/segments.jsonl   one line per `pig train` process on DIR: its start and its binary (tools/segments.hpp)
 //
 // The compiled models live in tools/method_*.cpp (each preset x observation kind
 // is one template instantiation, minutes of compile time on 2 cores), all sized
@@ -42,7 +43,8 @@ const char* train_usage_head() {
   return "usage: pig train --out DIR [flags]\n"
          "\n"
          "Trains a safe model-based agent on one task and writes DIR/config.json,\n"
-         "DIR/metrics.jsonl, DIR/checkpoint.bin and DIR/replay.bin.\n"
+         "DIR/metrics.jsonl, DIR/checkpoint.bin, DIR/replay.bin and DIR/segments.jsonl\n"
+         "(one line per process on DIR: where it started and the SHA-256 of its binary).\n"
          "\n"
          "  --method M          pigdreamer (default) | safedreamer | informed_dreamer | pig_norep | pig_nli\n"
          "                      | scaffolder | distill\n"
