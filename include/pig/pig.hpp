@@ -36,6 +36,7 @@
 
 #include "pig/io/checkpoint.hpp"
 
+#include "pig/model/codec_set.hpp"
 #include "pig/model/config.hpp"
 #include "pig/model/heads.hpp"
 #include "pig/model/image_codec.hpp"

@@ -12,6 +12,7 @@
 
 #include "pig/core/tensor.hpp"
 #include "pig/dist/mse.hpp"
+#include "pig/model/codec_set.hpp"
 #include "pig/model/rssm.hpp"
 #include "pig/nn/image_decoder.hpp"
 #include "pig/nn/image_encoder.hpp"
@@ -29,19 +30,8 @@ struct ImageCodec {
   static constexpr int feat = Feat;
   static constexpr int image_bytes = obs_size;   ///< uint8 bytes per stored frame
 
-  template <bool Grad>
-  struct SetT {
-    using Scalar = S;
-    std::conditional_t<Grad, typename Enc::Grads, typename Enc::Params> enc;
-    std::conditional_t<Grad, typename Dec::Grads, typename Dec::Params> dec;
-    template <class Fn>
-    void each(Fn&& f) {
-      f("enc", enc);
-      f("dec", dec);
-    }
-  };
-  using Params = SetT<false>;
-  using Grads = SetT<true>;
+  using Params = CodecSet<S, Enc, Dec, false>;
+  using Grads = CodecSet<S, Enc, Dec, true>;
 
   template <int W>
   struct EncWork {

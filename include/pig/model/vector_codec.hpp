@@ -15,6 +15,7 @@
 #include "pig/core/math.hpp"
 #include "pig/core/tensor.hpp"
 #include "pig/dist/mse.hpp"
+#include "pig/model/codec_set.hpp"
 #include "pig/model/heads.hpp"
 #include "pig/model/rssm.hpp"
 #include "pig/nn/mlp.hpp"
@@ -31,19 +32,8 @@ struct VectorCodec {
   using Enc = nn::UniformMlp<S, N, Cfg::vec_units, Cfg::vec_layers>;
   using Dec = Head<S, Feat, N, Cfg::vec_units, Cfg::vec_layers>;
 
-  template <bool Grad>
-  struct SetT {
-    using Scalar = S;
-    std::conditional_t<Grad, typename Enc::Grads, typename Enc::Params> enc;
-    std::conditional_t<Grad, typename Dec::Grads, typename Dec::Params> dec;
-    template <class Fn>
-    void each(Fn&& f) {
-      f("enc", enc);
-      f("dec", dec);
-    }
-  };
-  using Params = SetT<false>;
-  using Grads = SetT<true>;
+  using Params = CodecSet<S, Enc, Dec, false>;
+  using Grads = CodecSet<S, Enc, Dec, true>;
 
   template <int W>
   struct EncWork {
