@@ -16,9 +16,14 @@
 # build each part of a committed run used).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build build -j2 --target pig_cli
 pig=./build/tools/pig
+# A training run builds the tool first (an up-to-date build is a no-op). A snapshot only
+# plots, which any pig binary does the same way, so it takes the one there is rather than
+# recompile every method after a change (half an hour on 2 cores beside the runs).
+if [ "${1:-}" != snapshot ] || [ ! -x "$pig" ]; then
+  cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake --build build -j2 --target pig_cli
+fi
 mkdir -p docs/results
 
 train() {  # name method obs steps seed [extra pig train flags]
@@ -35,15 +40,19 @@ pixels() {  # name method seed: the pixel runs' one budget and mu_0, so that run
   train "$1" "$2" pixels 60000 "$3" --penalty-init 5e-8
 }
 
-plot_pixels() {  # title note: docs/results/pig-vs-sd-pixels.png from the pixel runs under runs/,
-  # PIGDreamer's seeds and SafeDreamer's each averaged under one label
-  local dirs=() labels=() dir
+plot_pixels() {  # title [per-seed]: docs/results/pig-vs-sd-pixels.png from the pixel runs under runs/,
+  # PIGDreamer's seeds and SafeDreamer's each averaged under one label, or with per-seed one
+  # line per run (runs of one label are averaged over the shortest one's evaluations, so an
+  # unfinished seed would cut the finished ones short)
+  local dirs=() labels=() dir name seed
   for dir in runs/{pig,sd}-pixels-s{0,1,2}; do
-    [ -f "$dir/metrics.jsonl" ] || continue
+    grep -q '"kind": "eval"' "$dir/metrics.jsonl" 2>/dev/null || continue  # none yet: nothing to draw
     dirs+=("$dir")
-    case "$dir" in runs/pig-*) labels+=(--label PIGDreamer) ;; *) labels+=(--label SafeDreamer) ;; esac
+    case "$dir" in runs/pig-*) name=PIGDreamer ;; *) name=SafeDreamer ;; esac
+    seed=${dir##*-s}
+    if [ "${2:-}" = per-seed ]; then labels+=(--label "$name, seed $seed"); else labels+=(--label "$name"); fi
   done
-  [ ${#dirs[@]} -gt 0 ] || { echo "$0: no pixel run under runs/" >&2; exit 1; }
+  [ ${#dirs[@]} -gt 0 ] || { echo "$0: no pixel run under runs/ has evaluated yet" >&2; exit 1; }
   $pig plot "${dirs[@]}" "${labels[@]}" --out docs/results/pig-vs-sd-pixels.png --cost-limit 25 --multiplier \
     --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 ($1)"
 }
@@ -113,7 +122,7 @@ case "${1:-}" in
       cp "$dir/config.json" "docs/results/${dir#runs/}.config.json"
       if [ -f "$dir/segments.jsonl" ]; then cp "$dir/segments.jsonl" "docs/results/${dir#runs/}.segments.jsonl"; fi
     done
-    plot_pixels "so far"
+    plot_pixels "so far" per-seed
     ;;
   *)
     echo "usage: $0 sd-lidar|sd-lidar-mu|sd-lidar-mu5e-8|sd-lidar-growth|sd-pixels|pig-vs-sd-pixels|snapshot" >&2
