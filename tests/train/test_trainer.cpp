@@ -114,8 +114,9 @@ void run_whole(const pig::train::TrainConfig& cfg) {
 
 /// Runs a Tiny trainer in cfg.out, fresh or resumed from its checkpoint, until
 /// it has `until` env steps, then stops it as SIGINT does (checkpoint written);
-/// returns the env steps it stopped at.
-std::int64_t run_until(const pig::train::TrainConfig& cfg, bool resume, std::int64_t until) {
+/// returns the env steps it stopped at, and its last evaluation in *last.
+std::int64_t run_until(const pig::train::TrainConfig& cfg, bool resume, std::int64_t until,
+                       pig::train::EvalResult* last = nullptr) {
   pig::train::prepare_run_dir(cfg, Agent::WM::BT, resume);
   TinyTrainer tr(cfg);
   if (resume) tr.resume();
@@ -124,6 +125,7 @@ std::int64_t run_until(const pig::train::TrainConfig& cfg, bool resume, std::int
     if (p.env_steps >= until) stop = true;
   };
   REQUIRE(tr.run(&stop) == pig::train::RunEnd::Stopped);
+  if (last) *last = tr.last_eval();
   return tr.env_steps();
 }
 
@@ -191,14 +193,27 @@ TEST_CASE("trainer: interrupt and resume write the same metrics as an uninterrup
   run_whole(tiny_config(da));
   const auto cb = tiny_config(db);
   // Mid-episode and mid-log-period: the resume must replay the episode's actions.
-  CHECK(run_until(cb, false, 1108) == 1108);
+  pig::train::EvalResult stopped_eval;
+  CHECK(run_until(cb, false, 1108, &stopped_eval) == 1108);
+  REQUIRE(stopped_eval.episodes > 0);  // the evaluation at 700
   // Lines written after the checkpoint (as a crash would leave) are dropped on resume.
-  std::ofstream(db + "/metrics.jsonl", std::ios::app) << "{\"step\": 9999, \"kind\": \"train\"}\n";
+  std::ofstream(db + "/metrics.jsonl", std::ios::app)
+      << "{\"step\": 9999, \"kind\": \"train\"}\n"
+      << "{\"step\": 9999, \"kind\": \"eval\", \"env_steps\": 9999, \"return_mean\": 5, \"return_std\": 0, "
+         "\"cost_mean\": 5, \"cost_std\": 0, \"episodes\": 9}\n";
   {
     pig::train::prepare_run_dir(cb, Agent::WM::BT, true);
     TinyTrainer tr(cb);
     tr.resume();
     CHECK(tr.env_steps() == 1108);
+    // The resumed trainer reports the stopped one's last evaluation, read back from
+    // the metrics the checkpoint kept (9 significant digits), not the dropped line's.
+    const pig::train::EvalResult& ev = tr.last_eval();
+    CHECK(ev.episodes == stopped_eval.episodes);
+    CHECK(ev.return_mean == doctest::Approx(stopped_eval.return_mean).epsilon(1e-8));
+    CHECK(ev.return_std == doctest::Approx(stopped_eval.return_std).epsilon(1e-8));
+    CHECK(ev.cost_mean == doctest::Approx(stopped_eval.cost_mean).epsilon(1e-8));
+    CHECK(ev.cost_std == doctest::Approx(stopped_eval.cost_std).epsilon(1e-8));
     REQUIRE(tr.run() == pig::train::RunEnd::Finished);
   }
   const auto la = read_lines(da + "/metrics.jsonl"), lb = read_lines(db + "/metrics.jsonl");
@@ -209,6 +224,33 @@ TEST_CASE("trainer: interrupt and resume write the same metrics as an uninterrup
     if (number(parse_line(la[i]), "step") > 1108) ++after;
   }
   CHECK(after >= 3);  // train lines at 1200 and 1400 and the eval at 1400 come from the resumed run
+}
+
+TEST_CASE("trainer: last_logged_eval reads the last eval record of a metrics text") {
+  using pig::train::last_logged_eval;
+  const std::string two =
+      "{\"step\": 700, \"kind\": \"eval\", \"env_steps\": 700, \"return_mean\": -1.25, \"return_std\": 0.5, "
+      "\"cost_mean\": 12, \"cost_std\": 3, \"episodes\": 2}\n"
+      "{\"step\": 800, \"kind\": \"train\", \"wm_loss\": 4}\n"
+      "{\"step\": 1400, \"kind\": \"eval\", \"env_steps\": 1400, \"return_mean\": 2.5, \"return_std\": null, "
+      "\"cost_mean\": 0, \"cost_std\": 0, \"episodes\": 3}\n"
+      "{\"step\": 1400, \"kind\": \"train\", \"wm_loss\": 3}\n";
+  const pig::train::EvalResult last = last_logged_eval(two);
+  CHECK(last.episodes == 3);
+  CHECK(last.return_mean == 2.5);
+  CHECK(std::isnan(last.return_std));  // written as null: it was not finite
+  CHECK(last.cost_mean == 0);
+  // The first record alone (no trailing newline), and a text with none.
+  const pig::train::EvalResult first = last_logged_eval(two.substr(0, two.find('\n')));
+  CHECK(first.episodes == 2);
+  CHECK(first.return_mean == -1.25);
+  CHECK(first.return_std == 0.5);
+  CHECK(first.cost_mean == 12);
+  CHECK(first.cost_std == 3);
+  CHECK(last_logged_eval("{\"step\": 800, \"kind\": \"train\", \"wm_loss\": 4}\n").episodes == 0);
+  CHECK(last_logged_eval("").episodes == 0);
+  // A torn record (missing fields) reports nothing rather than failing a resume.
+  CHECK(last_logged_eval("{\"step\": 1400, \"kind\": \"eval\", \"return_mean\": 2.5").episodes == 0);
 }
 
 TEST_CASE("trainer: a crash between writing the replay and the checkpoint loses nothing") {

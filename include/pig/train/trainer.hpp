@@ -332,6 +332,38 @@ struct EvalResult {
   int episodes = 0;
 };
 
+/// The last "eval" record of a metrics.jsonl text, or a zero EvalResult (no
+/// episodes) when it holds none: what last_eval() reports after a resume, before
+/// the resumed run evaluates again. A value written as null (non-finite) reads
+/// back as NaN; a line it cannot parse gives no result rather than failing the
+/// resume it only reports on.
+inline EvalResult last_logged_eval(const std::string& metrics) {
+  EvalResult r;
+  const std::size_t at = metrics.rfind("\"kind\": \"eval\"");
+  if (at == std::string::npos) return r;
+  const std::size_t nl = metrics.rfind('\n', at);
+  const std::size_t begin = nl == std::string::npos ? 0 : nl + 1;
+  const std::size_t end = metrics.find('\n', at);
+  try {
+    const auto kv = parse_flat_json(metrics.substr(begin, end == std::string::npos ? std::string::npos : end - begin));
+    auto num = [&](const char* k) {
+      const auto it = kv.find(k);
+      PIG_CHECK(it != kv.end(), "eval record without \"", k, "\"");
+      return it->second == "null" ? std::nan("") : std::stod(it->second);
+    };
+    EvalResult e;
+    e.return_mean = num("return_mean");
+    e.return_std = num("return_std");
+    e.cost_mean = num("cost_mean");
+    e.cost_std = num("cost_std");
+    e.episodes = static_cast<int>(num("episodes"));
+    r = e;
+  } catch (const std::exception&) {
+    // r stays empty: see above.
+  }
+  return r;
+}
+
 /// How run() ended.
 enum class RunEnd { Finished, Stopped };
 
@@ -399,7 +431,8 @@ class Trainer {
   std::int64_t env_steps() const { return c_.env_steps; }
   std::int64_t updates() const { return c_.updates; }
   std::uint64_t non_finite() const { return log_.non_finite(); }
-  /// The latest evaluation of this process (episodes == 0 before the first).
+  /// The latest evaluation (episodes == 0 before the first); after resume(), the
+  /// last one the run's metrics.jsonl holds up to the checkpoint (last_logged_eval).
   const EvalResult& last_eval() const { return last_eval_; }
 
   /// Called after every policy step.
@@ -444,6 +477,7 @@ class Trainer {
     // The metrics written after the checkpoint are rewritten by the resumed run.
     const fs::path mp(path("metrics.jsonl"));
     if (fs::exists(mp, ec) && fs::file_size(mp) > c_.metrics_bytes) fs::resize_file(mp, c_.metrics_bytes);
+    if (fs::exists(mp, ec)) last_eval_ = last_logged_eval(read_text_file(mp.string()));
     if (c_.in_episode) {
       env::AnyEnv& base = ObsKind::base(*env_);
       base.reset(c_.episode_seed);
