@@ -52,7 +52,9 @@ function(pig_test_area area)
     set_target_properties(${exe} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
   endif()
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/data_${area})
-  doctest_discover_tests(${exe} TEST_PREFIX "${area}: " ADD_LABELS 1)
+  # "<area>/<test case>": cmake -D, through which the prefix reaches the discovery
+  # script, drops a trailing space, so "area: " came out as "area:" glued to the name.
+  doctest_discover_tests(${exe} TEST_PREFIX "${area}/" ADD_LABELS 1)
 endfunction()
 
 pig_test_area(core pig::pig)
