@@ -139,6 +139,12 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
                    ${cli_pig} ${CMAKE_CURRENT_BINARY_DIR}/data_cli/progress)
   set_tests_properties("cli: segments.jsonl lists each process on a run with its binary's SHA-256" PROPERTIES
                        FIXTURES_REQUIRED pig_cli_progress)
+  # pig status reads the run back: its last evaluation as metrics.jsonl holds it (to
+  # the 4 digits printed), the finished budget and the one process of segments.jsonl.
+  add_test(NAME "cli: status reports a run as its files hold it"
+           COMMAND sh -c "\"$0\" status \"$1\" > \"$1\"/status.txt && cat \"$1\"/status.txt && /usr/bin/python3 -c 'import json, re, sys; d = sys.argv[1]; out = open(d + \"/status.txt\").read(); ev = [json.loads(l) for l in open(d + \"/metrics.jsonl\") if json.loads(l)[\"kind\"] == \"eval\"][-1]; m = re.search(r\"last eval   at (\\d+) env steps: return (\\S+) \\+- (\\S+), cost (\\S+) \\+- (\\S+) \\(episodes: (\\d+)\\)\", out); got = [float(x) for x in m.groups()]; want = [ev[k] for k in (\"env_steps\", \"return_mean\", \"return_std\", \"cost_mean\", \"cost_std\", \"episodes\")]; ok = all(abs(g - w) <= 1e-3 * max(1.0, abs(w)) for g, w in zip(got, want)) and \"1200 / 1200 env steps (100.0%), finished\" in out and re.search(r\"processes   1 \\(segments.jsonl\\); from 0: [0-9a-f]{12}\", out); sys.exit(0 if ok else 1)' \"$1\""
+                   ${cli_pig} ${cli_run})
+  set_tests_properties("cli: status reports a run as its files hold it" PROPERTIES FIXTURES_REQUIRED pig_cli_run)
   add_test(NAME "cli: eval" COMMAND ${cli_pig} eval --run ${cli_run} --episodes 2 --seed 3)
   set_tests_properties("cli: eval" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "return .* \\+- ")
   add_test(NAME "cli: plot" COMMAND ${cli_pig} plot ${cli_run} --out ${cli_run}/curves.png --cost-limit 2)
@@ -200,6 +206,8 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
     set_tests_properties("cli: ${name}" PROPERTIES FIXTURES_REQUIRED pig_cli_run)
   endfunction()
   pig_cli_expect("bad flag exits 2" 2 "unknown flag --bogus" train --bogus 1 --out ${cli_run}_x)
+  pig_cli_expect("status without a run directory exits 2" 2 "no run directory given" status)
+  pig_cli_expect("status of a directory holding no run exits 1" 1 "has no config.json" status ${cli_run}_x)
   pig_cli_expect("bad number exits 2" 2 "needs an integer" train --steps ten --out ${cli_run}_x)
   pig_cli_expect("unknown method exits 2" 2 "unknown method .bogus" train --method bogus --out ${cli_run}_x)
   pig_cli_expect("method not compiled for preset exits 2" 2 "not compiled" train --method pig_norep --preset tiny

@@ -35,5 +35,8 @@ const char* export_usage();
 /// `pig plot`: return and cost curves via tools/plot.py (tools/plot.cpp).
 int cmd_plot(int argc, char** argv);
 const char* plot_usage();
+/// `pig status`: where runs stand, from their run directories (tools/status.cpp).
+int cmd_status(int argc, char** argv);
+const char* status_usage();
 
 }  // namespace pig::tools

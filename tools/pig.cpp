@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 // pig: the project's command-line tool. `pig <command> [flags]`; every command is
 // a function declared in commands.hpp and listed in kCommands below, so adding
-// train/eval/plot/export means one file tools/<name>.cpp and one table row.
+// train/eval/plot/export/status means one file tools/<name>.cpp and one table row.
 
 #include <cstdio>
 #include <cstring>
@@ -25,6 +25,8 @@ const Command kCommands[] = {
     {"export", &pig::tools::cmd_export, &pig::tools::export_usage,
      "write a run's deployed controller (encoder, naive RSSM, actor) to a file"},
     {"plot", &pig::tools::cmd_plot, &pig::tools::plot_usage, "plot return and cost curves of runs (matplotlib)"},
+    {"status", &pig::tools::cmd_status, &pig::tools::status_usage,
+     "where runs stand: progress, last evaluation, multiplier, checkpoint, binaries"},
 };
 
 void print_usage(std::FILE* to) {
