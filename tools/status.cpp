@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <map>
@@ -39,12 +40,14 @@ std::string get(const Record& r, const char* key) {
   return it == r.end() ? std::string() : it->second;
 }
 
-/// A number of a record printed with %.*g, or "?" when absent or null.
+/// A number of a record printed with %.*g, or "?" when absent, null or no number.
 std::string num(const Record& r, const char* key, int digits = 4) {
   const std::string v = get(r, key);
-  if (v.empty() || v == "null") return "?";
+  char* end = nullptr;
+  const double x = std::strtod(v.c_str(), &end);
+  if (v.empty() || end != v.c_str() + v.size()) return "?";  // absent, null or not a number
   char buf[48];
-  std::snprintf(buf, sizeof buf, "%.*g", digits, std::stod(v));
+  std::snprintf(buf, sizeof buf, "%.*g", digits, x);
   return buf;
 }
 
@@ -62,6 +65,15 @@ std::vector<Record> read_records(const std::filesystem::path& p, int* bad) {
     }
   }
   return out;
+}
+
+/// Raises the latest step seen, *at, to an integer field of a record; a field that
+/// is missing or not an integer leaves it.
+void raise_to(const Record& r, const char* key, long long* at) {
+  const std::string v = get(r, key);
+  char* end = nullptr;
+  const long long x = std::strtoll(v.c_str(), &end, 10);
+  if (!v.empty() && end == v.c_str() + v.size()) *at = std::max(*at, x);
 }
 
 int status_of(const std::string& dir) {
@@ -90,15 +102,16 @@ int status_of(const std::string& dir) {
   // every --log-every steps, so a later episode or eval line, or a later process's
   // start (segments.jsonl), may be nearer the truth.
   long long at = 0;
-  for (const Record& r : recs)
-    if (!get(r, "step").empty()) at = std::max(at, std::stoll(get(r, "step")));
+  for (const Record& r : recs) raise_to(r, "step", &at);
   std::vector<Record> segs;
   int seg_bad = 0;
   const bool have_segs = fs::is_regular_file(d / "segments.jsonl", ec);
   if (have_segs) segs = read_records(d / "segments.jsonl", &seg_bad);
-  for (const Record& s : segs)
-    if (!get(s, "from_step").empty()) at = std::max(at, std::stoll(get(s, "from_step")));
-  const long long total = std::stoll(get(cfg, "steps"));
+  for (const Record& s : segs) raise_to(s, "from_step", &at);
+  const std::string steps = get(cfg, "steps");
+  if (steps.empty() || steps.find_first_not_of("0123456789") != std::string::npos || steps == "0")
+    pig::detail::raise((d / "config.json").string(), ": \"steps\" is missing or not a positive integer");
+  const long long total = std::stoll(steps);
   std::printf("  progress    %lld / %lld env steps (%.1f%%)%s\n", at, total, 100.0 * double(at) / double(total),
               at >= total ? ", finished" : ", as far as its files tell");
   if (train) {
