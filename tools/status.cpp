@@ -104,9 +104,8 @@ int status_of(const std::string& dir) {
   long long at = 0;
   for (const Record& r : recs) raise_to(r, "step", &at);
   std::vector<Record> segs;
-  int seg_bad = 0;
   const bool have_segs = fs::is_regular_file(d / "segments.jsonl", ec);
-  if (have_segs) segs = read_records(d / "segments.jsonl", &seg_bad);
+  if (have_segs) segs = read_records(d / "segments.jsonl", &bad);
   for (const Record& s : segs) raise_to(s, "from_step", &at);
   const std::string steps = get(cfg, "steps");
   if (steps.empty() || steps.find_first_not_of("0123456789") != std::string::npos || steps == "0")
@@ -141,7 +140,6 @@ int status_of(const std::string& dir) {
                   sha.empty() || sha == "null" ? "unknown binary" : sha.substr(0, 12).c_str());
     }
     std::printf("\n");
-    bad += seg_bad;
   } else {
     std::printf("  processes   not recorded (no segments.jsonl: the builds that trained it predate the file)\n");
   }
