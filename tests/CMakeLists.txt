@@ -155,6 +155,16 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
            COMMAND sh -c "\"$0\" plot \"$1\" --out \"$1\"/two.png && \"$0\" plot \"$1\" --multiplier --out \"$1\"/three.png && /usr/bin/python3 -c 'import sys; w = [int.from_bytes(open(f, \"rb\").read(24)[16:20], \"big\") for f in sys.argv[1:]]; print(\"widths\", w); sys.exit(0 if w[1] > 1.4 * w[0] else 1)' \"$1\"/two.png \"$1\"/three.png"
                    ${cli_pig} ${cli_run})
   set_tests_properties("cli: plot --multiplier adds the multiplier panel" PROPERTIES FIXTURES_REQUIRED pig_cli_run)
+  # --until cuts every run at one budget and --table writes the plotted numbers: the
+  # tiny run evaluates at 600 and 1200 env steps, so --until 600 leaves one column, and
+  # the run given twice under one label spreads by 0 (tests/support/check_plot_table.py
+  # reads metrics.jsonl on its own).
+  set(check_table ${CMAKE_CURRENT_SOURCE_DIR}/support/check_plot_table.py)
+  add_test(NAME "cli: plot --until and --table write the numbers of the runs up to one budget"
+           COMMAND sh -c "\"$0\" plot \"$1\" --multiplier --until 600 --table \"$1\"/until.md --out \"$1\"/until.png && /usr/bin/python3 \"$2\" \"$1\"/until.md \"$1\" 600 1 --multiplier && \"$0\" plot \"$1\" \"$1\" --label twice --label twice --table \"$1\"/twice.md --out \"$1\"/twice.png && /usr/bin/python3 \"$2\" \"$1\"/twice.md \"$1\" 1e9 2"
+                   ${cli_pig} ${cli_run} ${check_table})
+  set_tests_properties("cli: plot --until and --table write the numbers of the runs up to one budget" PROPERTIES
+                       FIXTURES_REQUIRED pig_cli_run)
 
   add_test(NAME "cli: train pigdreamer tiny pixels"
            COMMAND ${cli_pig} train --method pigdreamer --preset tiny --obs pixels --steps 1200 --train-ratio 10
@@ -252,4 +262,8 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   pig_cli_expect("plot --multiplier with a value exits 2" 2 "--multiplier takes no value" plot ${cli_run}
                  --multiplier=yes --out ${cli_run}_x.png)
   pig_cli_expect("plot without metrics exits 1" 1 "no metrics.jsonl" plot ${cli_run}_missing --out ${cli_run}_x.png)
+  pig_cli_expect("plot --until 0 exits 2" 2 "--until needs a positive number" plot ${cli_run} --until 0
+                 --out ${cli_run}_x.png)
+  pig_cli_expect("plot --until with no number exits 2" 2 "--until needs a number, got .20k." plot ${cli_run}
+                 --until 20k --out ${cli_run}_x.png)
 endif()

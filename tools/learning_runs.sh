@@ -8,6 +8,7 @@
 #   bash tools/learning_runs.sh sd-pixels       SafeDreamer from pixels, mu_0 = 5e-8 (60k steps)
 #   bash tools/learning_runs.sh pig-vs-sd-pixels PIGDreamer and SafeDreamer from pixels, 3 seeds each (60k steps)
 #   bash tools/learning_runs.sh snapshot        copy the pixel runs' metrics so far into docs/results/ and plot
+#                                               them, also seed-averaged at their first 20k env steps
 #
 # Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
 # Runs resume where they stopped when started again (pig train --resume). A run pinned
@@ -40,21 +41,52 @@ pixels() {  # name method seed: the pixel runs' one budget and mu_0, so that run
   train "$1" "$2" pixels 60000 "$3" --penalty-init 5e-8
 }
 
-plot_pixels() {  # title [per-seed]: docs/results/pig-vs-sd-pixels.png from the pixel runs under runs/,
-  # PIGDreamer's seeds and SafeDreamer's each averaged under one label, or with per-seed one
-  # line per run (runs of one label are averaged over the shortest one's evaluations, so an
-  # unfinished seed would cut the finished ones short)
-  local dirs=() labels=() dir name seed
+# Every pixel run is compared at its first 20k env steps as well as over its whole length:
+# a run reaches 20k in one working session (about 2.5 h with both cores training, one run
+# each), and runs/ does not outlive a session on the machines these runs have had, so the
+# 60k budget is finished only by the runs that had a machine for long enough. The trainer
+# has no schedule tied to --steps and the replay never wraps at this budget, so a run's
+# first 20k steps are what a 20k run would have done.
+common_budget=20000
+
+collect_pixels() {  # the metrics and config of every pixel run under runs/, finished or not,
+  # into docs/results/<run>.metrics.jsonl, .config.json and, where a build that writes it
+  # began or resumed the run, .segments.jsonl (the checkpoint and replay, hundreds of MB,
+  # stay behind)
+  local dir
   for dir in runs/{pig,sd}-pixels-s{0,1,2}; do
-    grep -q '"kind": "eval"' "$dir/metrics.jsonl" 2>/dev/null || continue  # none yet: nothing to draw
-    dirs+=("$dir")
-    case "$dir" in runs/pig-*) name=PIGDreamer ;; *) name=SafeDreamer ;; esac
-    seed=${dir##*-s}
-    if [ "${2:-}" = per-seed ]; then labels+=(--label "$name, seed $seed"); else labels+=(--label "$name"); fi
+    [ -f "$dir/metrics.jsonl" ] || continue
+    cp "$dir/metrics.jsonl" "docs/results/${dir#runs/}.metrics.jsonl"
+    cp "$dir/config.json" "docs/results/${dir#runs/}.config.json"
+    if [ -f "$dir/segments.jsonl" ]; then cp "$dir/segments.jsonl" "docs/results/${dir#runs/}.segments.jsonl"; fi
   done
-  [ ${#dirs[@]} -gt 0 ] || { echo "$0: no pixel run under runs/ has evaluated yet" >&2; exit 1; }
-  $pig plot "${dirs[@]}" "${labels[@]}" --out docs/results/pig-vs-sd-pixels.png --cost-limit 25 --multiplier \
+}
+
+plot_pixels() {  # title: from the pixel runs' metrics committed in docs/results/ (collect_pixels
+  # first), so that runs lost with their machine stay in the comparison:
+  #   pig-vs-sd-pixels.png      one line per run, over its whole length;
+  #   pig-vs-sd-pixels-20k.png  each method's seeds averaged (min-max band) up to 20k env steps,
+  #                             with the numbers in pig-vs-sd-pixels-20k.md (mean and standard
+  #                             deviation across seeds at each evaluation).
+  local tmp dirs=() per_seed=() per_method=() name seed run
+  tmp=$(mktemp -d)
+  for run in {pig,sd}-pixels-s{0,1,2}; do
+    grep -q '"kind": "eval"' "docs/results/$run.metrics.jsonl" 2>/dev/null || continue  # none yet: nothing to draw
+    mkdir -p "$tmp/$run"
+    cp "docs/results/$run.metrics.jsonl" "$tmp/$run/metrics.jsonl"
+    dirs+=("$tmp/$run")
+    case "$run" in pig-*) name=PIGDreamer ;; *) name=SafeDreamer ;; esac
+    seed=${run##*-s}
+    per_seed+=(--label "$name, seed $seed")
+    per_method+=(--label "$name")
+  done
+  [ ${#dirs[@]} -gt 0 ] || { echo "$0: no pixel run in docs/results/ has evaluated yet" >&2; exit 1; }
+  $pig plot "${dirs[@]}" "${per_seed[@]}" --out docs/results/pig-vs-sd-pixels.png --cost-limit 25 --multiplier \
     --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 ($1)"
+  $pig plot "${dirs[@]}" "${per_method[@]}" --until "$common_budget" --table docs/results/pig-vs-sd-pixels-20k.md \
+    --out docs/results/pig-vs-sd-pixels-20k.png --cost-limit 25 --multiplier \
+    --title "PIGDreamer vs SafeDreamer, pixels, mu_0 = 5e-8: seeds averaged, first $common_budget env steps ($1)"
+  rm -rf "$tmp"
 }
 
 committed() {  # name: runs/<name>-s0 from the metrics and config committed in docs/results/
@@ -108,21 +140,14 @@ case "${1:-}" in
       pixels pig-pixels pigdreamer "$seed"
       pixels sd-pixels safedreamer "$seed"
     done
+    collect_pixels
     plot_pixels "3 seeds"
     ;;
   snapshot)
-    # A pixel run outlasts a working session (8-11 h of one core), and runs/ lives only on the
-    # machine that ran it: the metrics and config of every pixel run under runs/, finished or
-    # not, go to docs/results/<run>.metrics.jsonl, .config.json and, where a build that
-    # writes it began or resumed the run, .segments.jsonl (the checkpoint and replay,
-    # hundreds of MB, stay behind), and the comparison is plotted from the seeds there so far.
-    for dir in runs/{pig,sd}-pixels-s{0,1,2}; do
-      [ -f "$dir/metrics.jsonl" ] || continue
-      cp "$dir/metrics.jsonl" "docs/results/${dir#runs/}.metrics.jsonl"
-      cp "$dir/config.json" "docs/results/${dir#runs/}.config.json"
-      if [ -f "$dir/segments.jsonl" ]; then cp "$dir/segments.jsonl" "docs/results/${dir#runs/}.segments.jsonl"; fi
-    done
-    plot_pixels "so far" per-seed
+    # A pixel run outlasts a working session (8-11 h of one core) and runs/ lives only on the
+    # machine that ran it: the runs so far go to docs/results/ and are plotted from there.
+    collect_pixels
+    plot_pixels "so far"
     ;;
   *)
     echo "usage: $0 sd-lidar|sd-lidar-mu|sd-lidar-mu5e-8|sd-lidar-growth|sd-pixels|pig-vs-sd-pixels|snapshot" >&2

@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -36,7 +37,11 @@ const char* plot_usage() {
          "  --label L          label per run (repeat once per DIR)\n"
          "  --title T          figure title\n"
          "  --multiplier       a third panel: the Lagrange multiplier (lambda, or the PID penalty)\n"
-         "                     of the train lines against env steps\n";
+         "                     of the train lines against env steps\n"
+         "  --until N          drop every point past N on the x axis (compare runs at one budget)\n"
+         "  --table T.md       also write the plotted numbers as a Markdown table: per label the\n"
+         "                     mean over its runs and their standard deviation across runs, at\n"
+         "                     each x that all its runs reached (with --multiplier, lambda too)\n";
 }
 
 namespace {
@@ -85,7 +90,8 @@ int cmd_plot(int argc, char** argv) {
       pass.push_back(a);
       continue;
     }
-    if (name != "out" && name != "cost-limit" && name != "kind" && name != "x" && name != "label" && name != "title") {
+    if (name != "out" && name != "cost-limit" && name != "kind" && name != "x" && name != "label" && name != "title" &&
+        name != "until" && name != "table") {
       std::fprintf(stderr, "pig plot: unknown flag --%s\n\n%s", name.c_str(), plot_usage());
       return kExitUsage;
     }
@@ -96,11 +102,17 @@ int cmd_plot(int argc, char** argv) {
       }
       value = argv[++i];
     }
-    if (name == "cost-limit") {
+    if (name == "cost-limit" || name == "until") {
       char* end = nullptr;
-      std::strtod(value.c_str(), &end);
-      if (value.empty() || end != value.c_str() + value.size()) {
-        std::fprintf(stderr, "pig plot: flag --cost-limit needs a number, got '%s'\n", value.c_str());
+      const double v = std::strtod(value.c_str(), &end);
+      if (value.empty() || end != value.c_str() + value.size() || !std::isfinite(v)) {
+        std::fprintf(stderr, "pig plot: flag --%s needs a number, got '%s'\n", name.c_str(), value.c_str());
+        return kExitUsage;
+      }
+      // A budget of zero or less would leave nothing to plot.
+      if (name == "until" && !(v > 0)) {
+        std::fprintf(stderr, "pig plot: flag --until needs a positive number of env steps, got '%s'\n",
+                     value.c_str());
         return kExitUsage;
       }
     }
@@ -155,8 +167,7 @@ int cmd_plot(int argc, char** argv) {
   }
   if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return kExitOk;
   if (WIFEXITED(status))
-    std::fprintf(stderr, "pig plot: %s %s failed with exit code %d (is python3-matplotlib installed?)\n", python,
-                 script.c_str(), WEXITSTATUS(status));
+    std::fprintf(stderr, "pig plot: %s %s failed with exit code %d\n", python, script.c_str(), WEXITSTATUS(status));
   else
     std::fprintf(stderr, "pig plot: %s was killed by a signal\n", script.c_str());
   return kExitFailure;

@@ -8,10 +8,19 @@ shows the Lagrange multiplier of the "train" lines (key "lambda": λ_k of the
 augmented Lagrangian, or the PID penalty). Runs that share a label (--label or the
 directory's name) are averaged with a min-max band.
 
+--until N drops every line past N on the x axis, so that runs of different lengths are
+compared at one budget. --table T.md also writes the numbers behind the return and cost
+panels as a Markdown table: one column per x value that every run of a label reached,
+one row per label and quantity, each cell the mean over the label's runs and, for two
+runs or more, their sample standard deviation across runs (not the spread of one
+evaluation's episodes); with --multiplier, the λ of the last train line at or before
+that x as well.
+
     /usr/bin/python3 tools/plot.py runs/a runs/b --out curves.png --cost-limit 2
 """
 import argparse
 import json
+import math
 import os
 import sys
 
@@ -34,17 +43,90 @@ def read_records(run):
     return path, records
 
 
-def series(path, records, kind, x_key, key):
-    """x and y of the records of `kind` that carry both x_key and key."""
+def series(path, records, kind, x_key, key, until=None):
+    """x and y of the records of `kind` that carry both x_key and key (x <= until, if given)."""
     xs, ys = [], []
     for rec in records:
         if rec.get("kind") != kind or x_key not in rec or rec.get(key) is None:
             continue
+        if until is not None and rec[x_key] > until:
+            continue
         xs.append(rec[x_key])
         ys.append(rec[key])
     if not xs:
-        sys.exit(f"plot: {path}: no '{kind}' lines with {x_key} and {key}")
+        past = f" at or before {x_key} {until:g}" if until is not None else ""
+        sys.exit(f"plot: {path}: no '{kind}' lines with {x_key} and {key}{past}")
     return xs, ys
+
+
+def number(v):
+    """A table cell's number: 3 significant digits, the exponent form below 0.01."""
+    if v != 0 and abs(v) < 0.01:
+        return f"{v:.1e}"
+    return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"
+
+
+def cell(values):
+    """Mean over runs, and the sample standard deviation across them for n >= 2."""
+    mean = sum(values) / len(values)
+    if len(values) < 2:
+        return number(mean)
+    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (len(values) - 1))
+    return f"{number(mean)} ± {number(sd)}"
+
+
+def at_or_before(xs, ys, x):
+    """y of the last point whose x is at or before x, or None."""
+    found = None
+    for xi, yi in zip(xs, ys):
+        if xi <= x:
+            found = yi
+    return found
+
+
+def write_table(path, labels, records, a):
+    """The return and cost panels' numbers (and λ with --multiplier) as a Markdown table."""
+    groups = {}
+    for label, (run_path, recs) in zip(labels, records):
+        ret = series(run_path, recs, a.kind, a.x, a.return_key, a.until)
+        cost = series(run_path, recs, a.kind, a.x, a.cost_key, a.until)
+        lam = series(run_path, recs, "train", "step", "lambda", a.until) if a.multiplier else None
+        groups.setdefault(label, []).append((ret, cost, lam))
+    # Columns: the x values every run of some label reached, in order.
+    columns = set()
+    for runs in groups.values():
+        columns |= set.intersection(*(set(ret[0]) for ret, _, _ in runs))
+    columns = sorted(columns)
+    quantities = [("return", 0), ("cost", 1)] + ([("λ", 2)] if a.multiplier else [])
+    lines = ["| " + a.x.replace("_", " ") + " | " + " | ".join(f"{x:g}" for x in columns) + " |",
+             "|---" * (len(columns) + 1) + "|"]
+    for name, q in quantities:
+        for label, runs in groups.items():
+            row = []
+            for x in columns:
+                vals = []
+                for run in runs:
+                    xs, ys = run[q]
+                    if q == 2:
+                        if x in run[0][0]:
+                            vals.append(at_or_before(xs, ys, x))
+                    elif x in xs:
+                        vals.append(ys[xs.index(x)])
+                vals = [v for v in vals if v is not None]
+                row.append(cell(vals) if len(vals) == len(runs) else "–")
+            n = f" (n={len(runs)})" if len(runs) > 1 else ""
+            lines.append(f"| {name}, {label}{n} | " + " | ".join(row) + " |")
+    spread = "mean ± sample standard deviation across a label's runs" if any(
+        len(r) > 1 for r in groups.values()) else "one run per label"
+    lines.append("")
+    lines.append(f"Each cell: the '{a.kind}' lines' {a.return_key} / {a.cost_key}"
+                 + (", and λ of the last train line at or before that step" if a.multiplier else "")
+                 + f"; {spread}; '–' where not every run of the label reached that step.")
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    os.replace(tmp, path)
+    print(f"plot: wrote {path}")
 
 
 def main(argv=None):
@@ -59,13 +141,20 @@ def main(argv=None):
     ap.add_argument("--label", action="append", help="label per run (default: directory name)")
     ap.add_argument("--title", default=None)
     ap.add_argument("--multiplier", action="store_true", help="add a panel of the train lines' lambda")
+    ap.add_argument("--until", type=float, default=None, help="drop every point past this x value")
+    ap.add_argument("--table", default=None, help="also write the return/cost numbers as a Markdown table")
     a = ap.parse_args(argv)
     if a.label and len(a.label) != len(a.runs):
         sys.exit("plot: give one --label per run, or none")
+    if a.until is not None and not (a.until > 0 and math.isfinite(a.until)):
+        sys.exit(f"plot: --until needs a positive number, got {a.until:g}")
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as e:
+        sys.exit(f"plot: cannot import matplotlib ({e}); install python3-matplotlib")
 
     # One panel per (kind, x key, value key); each holds every label's curve.
     panels = [(a.kind, a.x, a.return_key, "episode return"), (a.kind, a.x, a.cost_key, "episode cost")]
@@ -78,7 +167,7 @@ def main(argv=None):
     for ax, (kind, x_key, key, ylabel) in zip(axes, panels):
         groups = {}
         for label, (path, recs) in zip(labels, records):
-            groups.setdefault(label, []).append(series(path, recs, kind, x_key, key))
+            groups.setdefault(label, []).append(series(path, recs, kind, x_key, key, a.until))
         for label, runs in groups.items():
             n = min(len(xs) for xs, _ in runs)
             x = runs[0][0][:n]
@@ -103,6 +192,8 @@ def main(argv=None):
     fig.savefig(tmp, dpi=110)
     os.replace(tmp, a.out)
     print(f"plot: wrote {a.out}")
+    if a.table:
+        write_table(a.table, labels, records, a)
 
 
 if __name__ == "__main__":
