@@ -16,13 +16,17 @@
 #include <atomic>
 #include <chrono>
 #include <csignal>
+#include <cerrno>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
 #include <exception>
 #include <filesystem>
+#include <limits>
 #include <string>
+#include <type_traits>
 #include <utility>
 
 #include "args.hpp"
@@ -103,6 +107,38 @@ const Method& find_method(const std::string& name) {
   throw UsageError("unknown method '" + name + "' (known: " + known + ")");
 }
 
+/// A number of config.json, parsed whole (surrounding blanks aside). A hand-edited or
+/// damaged file then gets an error naming the file, the key and the text it holds,
+/// where std::stoll's would say only "stoll" and would take "12abc" as 12.
+template <class T>
+T config_number(const std::string& path, const char* key, std::string text) {
+  const std::size_t first = text.find_first_not_of(" \t\r");
+  text = first == std::string::npos ? std::string() : text.substr(first, text.find_last_not_of(" \t\r") - first + 1);
+  const char* s = text.c_str();
+  char* end = nullptr;
+  errno = 0;
+  bool ok = !text.empty();
+  T v{};
+  if constexpr (std::is_floating_point_v<T>) {
+    v = static_cast<T>(std::strtod(s, &end));
+    ok = ok && std::isfinite(v);
+  } else if constexpr (std::is_unsigned_v<T>) {
+    v = static_cast<T>(std::strtoull(s, &end, 10));
+    ok = ok && text[0] != '-';  // strtoull wraps a negative number around
+  } else {
+    const long long x = std::strtoll(s, &end, 10);
+    ok = ok && x >= std::numeric_limits<T>::min() && x <= std::numeric_limits<T>::max();
+    v = static_cast<T>(x);
+  }
+  if (!ok || errno != 0 || end != s + text.size())
+    pig::detail::raise(path, ": \"", key, "\" should be ",
+                       std::is_floating_point_v<T> ? "a finite number"
+                       : std::is_unsigned_v<T>     ? "an integer >= 0"
+                                                   : "an integer",
+                       " that fits its type, not '", text, "'");
+  return v;
+}
+
 /// Reads DIR/config.json back into a TrainConfig (eval and export).
 train::TrainConfig read_run_config(const std::string& dir) {
   const std::string path = (std::filesystem::path(dir) / "config.json").string();
@@ -119,12 +155,12 @@ train::TrainConfig read_run_config(const std::string& dir) {
   c.preset = get("preset");
   c.obs = get("obs");
   c.task = get("task");
-  c.steps = std::stoll(get("steps"));
-  c.seed = std::stoull(get("seed"));
-  c.prefill = std::stoll(get("prefill"));
-  c.train_ratio = std::stod(get("train_ratio"));
-  c.action_repeat = std::stoi(get("action_repeat"));
-  c.cost_limit = std::stod(get("cost_limit"));
+  c.steps = config_number<decltype(c.steps)>(path, "steps", get("steps"));
+  c.seed = config_number<decltype(c.seed)>(path, "seed", get("seed"));
+  c.prefill = config_number<decltype(c.prefill)>(path, "prefill", get("prefill"));
+  c.train_ratio = config_number<decltype(c.train_ratio)>(path, "train_ratio", get("train_ratio"));
+  c.action_repeat = config_number<decltype(c.action_repeat)>(path, "action_repeat", get("action_repeat"));
+  c.cost_limit = config_number<decltype(c.cost_limit)>(path, "cost_limit", get("cost_limit"));
   // Runs written before the constraint became configurable have no such keys:
   // they ran with the defaults.
   auto str = [&](const char* k, const std::string& fallback) {
@@ -135,7 +171,7 @@ train::TrainConfig read_run_config(const std::string& dir) {
   c.cost_estimator = str("cost_estimator", c.cost_estimator);
   auto num = [&](const char* k, double fallback) {
     const auto it = kv.find(k);
-    return it == kv.end() ? fallback : std::stod(it->second);
+    return it == kv.end() ? fallback : config_number<double>(path, k, it->second);
   };
   c.lagrange_init = num("lagrange_init", c.lagrange_init);
   c.penalty_init = num("penalty_init", c.penalty_init);
