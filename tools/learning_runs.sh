@@ -8,7 +8,7 @@
 #   bash tools/learning_runs.sh sd-pixels       SafeDreamer from pixels, mu_0 = 5e-8 (60k steps)
 #   bash tools/learning_runs.sh pig-vs-sd-pixels PIGDreamer and SafeDreamer from pixels, 3 seeds each (60k steps)
 #   bash tools/learning_runs.sh snapshot        copy the pixel runs' metrics so far into docs/results/ and plot
-#                                               them, also seed-averaged at their first 20k env steps
+#                                               them, also seed-averaged at their first 20k and 40k env steps
 #
 # Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
 # Runs resume where they stopped when started again (pig train --resume). A run pinned
@@ -41,13 +41,13 @@ pixels() {  # name method seed: the pixel runs' one budget and mu_0, so that run
   train "$1" "$2" pixels 60000 "$3" --penalty-init 5e-8
 }
 
-# Every pixel run is compared at its first 20k env steps as well as over its whole length:
-# a run reaches 20k in one working session (about 2.5 h with both cores training, one run
-# each), and runs/ does not outlive a session on the machines these runs have had, so the
-# 60k budget is finished only by the runs that had a machine for long enough. The trainer
-# has no schedule tied to --steps and the replay never wraps at this budget, so a run's
-# first 20k steps are what a 20k run would have done.
-common_budget=20000
+# Every pixel run is also compared at its first 20k and 40k env steps: runs/ has not outlived
+# a working session on the machines these runs had, and one session takes a run to 20k
+# (2-core Zen 3, both cores training, one run each; about 2.5 h) or past 40k (Zen 5, 2.4 h
+# for PIGDreamer), so the 60k budget is finished only by runs that had a machine long
+# enough. The trainer has no schedule tied to --steps and the replay never wraps at this
+# budget, so a run's first 20k or 40k steps are what a run with that budget would have done.
+common_budgets=(20000 40000)
 
 collect_pixels() {  # the metrics and config of every pixel run under runs/, finished or not,
   # into docs/results/<run>.metrics.jsonl, .config.json and, where a build that writes it
@@ -67,8 +67,8 @@ plot_pixels() {  # title: from the pixel runs' metrics committed in docs/results
   #   pig-vs-sd-pixels.png      one line per run, over its whole length;
   #   pig-vs-sd-pixels-20k.png  each method's seeds averaged (min-max band) up to 20k env steps,
   #                             with the numbers in pig-vs-sd-pixels-20k.md (mean and standard
-  #                             deviation across seeds at each evaluation).
-  local tmp dirs=() per_seed=() per_method=() name seed run
+  #                             deviation across seeds at each evaluation); -40k the same to 40k.
+  local tmp dirs=() per_seed=() per_method=() name seed run budget
   tmp=$(mktemp -d)
   for run in {pig,sd}-pixels-s{0,1,2}; do
     grep -q '"kind": "eval"' "docs/results/$run.metrics.jsonl" 2>/dev/null || continue  # none yet: nothing to draw
@@ -83,9 +83,22 @@ plot_pixels() {  # title: from the pixel runs' metrics committed in docs/results
   [ ${#dirs[@]} -gt 0 ] || { echo "$0: no pixel run in docs/results/ has evaluated yet" >&2; exit 1; }
   $pig plot "${dirs[@]}" "${per_seed[@]}" --out docs/results/pig-vs-sd-pixels.png --cost-limit 25 --multiplier \
     --title "PIGDreamer vs SafeDreamer, SafetyPointGoal1, small preset, pixels, mu_0 = 5e-8 ($1)"
-  $pig plot "${dirs[@]}" "${per_method[@]}" --until "$common_budget" --table docs/results/pig-vs-sd-pixels-20k.md \
-    --out docs/results/pig-vs-sd-pixels-20k.png --cost-limit 25 --multiplier \
-    --title "PIGDreamer vs SafeDreamer, pixels, mu_0 = 5e-8: seeds averaged, first $common_budget env steps ($1)"
+  # At each budget only the runs that evaluated there: an average over seeds is cut at its
+  # shortest run's last evaluation, so a shorter run would cut the others short.
+  local i reached=() labels=()
+  for budget in "${common_budgets[@]}"; do
+    reached=() labels=()
+    for i in "${!dirs[@]}"; do
+      grep -q "\"kind\": \"eval\", \"env_steps\": $budget," "${dirs[$i]}/metrics.jsonl" || continue
+      reached+=("${dirs[$i]}")
+      labels+=("${per_method[@]:$((2 * i)):2}")
+    done
+    [ ${#reached[@]} -gt 0 ] || continue
+    $pig plot "${reached[@]}" "${labels[@]}" --until "$budget" \
+      --table "docs/results/pig-vs-sd-pixels-$((budget / 1000))k.md" \
+      --out "docs/results/pig-vs-sd-pixels-$((budget / 1000))k.png" --cost-limit 25 --multiplier \
+      --title "PIGDreamer vs SafeDreamer, pixels, mu_0 = 5e-8: seeds averaged, first $budget env steps ($1)"
+  done
   rm -rf "$tmp"
 }
 
