@@ -264,16 +264,29 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   pig_cli_expect("plot without metrics exits 1" 1 "no metrics.jsonl" plot ${cli_run}_missing --out ${cli_run}_x.png)
   # A damaged config.json: eval reads the run's config back and names the key and its
   # text (std::stoll took "12abc" as 12, and stoull a negative seed as a huge one).
-  function(pig_cli_bad_config name tag sed_expr regex)
+  # cmd is "eval --run" or "status": the command that reads the damaged config back.
+  function(pig_cli_bad_config name tag cmd sed_expr regex)
     add_test(NAME "cli: ${name}"
-             COMMAND sh -c "d=\"$1\"_bad_$2; rm -rf \"$d\"; mkdir -p \"$d\" && sed -E \"$3\" \"$1\"/config.json > \"$d\"/config.json && ! cmp -s \"$1\"/config.json \"$d\"/config.json || exit 3; out=$(\"$0\" eval --run \"$d\" 2>&1); rc=$?; echo \"$out\"; test $rc -eq 1 && echo \"$out\" | grep -q -E -e \"$4\""
-                     ${cli_pig} ${cli_run} ${tag} "${sed_expr}" "${regex}")
+             COMMAND sh -c "d=\"$1\"_bad_$2; rm -rf \"$d\"; mkdir -p \"$d\" && sed -E \"$3\" \"$1\"/config.json > \"$d\"/config.json && ! cmp -s \"$1\"/config.json \"$d\"/config.json || exit 3; out=$(\"$0\" $5 \"$d\" 2>&1); rc=$?; echo \"$out\"; test $rc -eq 1 && echo \"$out\" | grep -q -E -e \"$4\""
+                     ${cli_pig} ${cli_run} ${tag} "${sed_expr}" "${regex}" "${cmd}")
     set_tests_properties("cli: ${name}" PROPERTIES FIXTURES_REQUIRED pig_cli_run)
   endfunction()
-  pig_cli_bad_config("eval of a config.json whose steps has trailing text exits 1" steps "s/(\"steps\": [0-9]+)/\\1abc/"
+  pig_cli_bad_config("eval of a config.json whose steps has trailing text exits 1" steps "eval --run"
+                     "s/(\"steps\": [0-9]+)/\\1abc/"
                      "config.json: .steps. should be an integer that fits its type, not '[0-9]+abc'")
-  pig_cli_bad_config("eval of a config.json with a negative seed exits 1" seed "s/\"seed\": [0-9]+/\"seed\": -1/"
+  pig_cli_bad_config("eval of a config.json with a negative seed exits 1" seed "eval --run"
+                     "s/\"seed\": [0-9]+/\"seed\": -1/"
                      "config.json: .seed. should be an integer >= 0 that fits its type, not '-1'")
+  pig_cli_bad_config("status of a config.json whose steps has trailing text exits 1" status_steps status
+                     "s/(\"steps\": [0-9]+)/\\1abc/"
+                     "config.json: .steps. is missing or not a positive integer, not '[0-9]+abc'")
+  # A number must be the whole flag value: strtoll and strtod alone skip leading blanks.
+  # (--lagrangian is checked after the numbers: a binary that took " 12" stops there, with
+  # another message.)
+  pig_cli_expect("an integer flag with a leading blank exits 2" 2 "--steps needs an integer, got . 12." train
+                 --steps " 12" --lagrangian quadratic --out ${cli_run}_x)
+  pig_cli_expect("a number flag with a leading blank exits 2" 2 "--train-ratio needs a number in .*, got . 5." train
+                 --train-ratio " 5" --lagrangian quadratic --out ${cli_run}_x)
   pig_cli_expect("plot --until 0 exits 2" 2 "--until needs a positive number" plot ${cli_run} --until 0
                  --out ${cli_run}_x.png)
   pig_cli_expect("plot --until with no number exits 2" 2 "--until needs a number, got .20k." plot ${cli_run}

@@ -5,13 +5,13 @@
 // unknown flag, a missing or malformed value) raises UsageError, which the
 // commands turn into a message, the usage text and exit code 2.
 
-#include <cerrno>
 #include <cstdint>
-#include <cstdlib>
 #include <map>
 #include <set>
 #include <stdexcept>
 #include <string>
+
+#include "number.hpp"
 
 namespace pig::tools {
 
@@ -72,15 +72,22 @@ class Args {
   long long integer(const std::string& name, long long fallback, long long lo, long long hi) const {
     auto it = values_.find(name);
     if (it == values_.end()) return fallback;
-    const std::string& s = it->second;
-    errno = 0;
-    char* end = nullptr;
-    const long long v = std::strtoll(s.c_str(), &end, 10);
-    if (s.empty() || end != s.c_str() + s.size() || errno != 0)
-      throw UsageError("flag --" + name + " needs an integer, got '" + s + "'");
-    if (v < lo || v > hi)
-      throw UsageError("flag --" + name + " must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + s);
-    return v;
+    const std::optional<long long> v = parse_whole<long long>(it->second);
+    if (!v) throw UsageError("flag --" + name + " needs an integer, got '" + it->second + "'");
+    if (*v < lo || *v > hi)
+      throw UsageError("flag --" + name + " must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
+                       it->second);
+    return *v;
+  }
+  /// Finite number in [lo, hi].
+  double number(const std::string& name, double fallback, double lo, double hi) const {
+    auto it = values_.find(name);
+    if (it == values_.end()) return fallback;
+    const std::optional<double> v = parse_whole<double>(it->second);
+    if (!v || *v < lo || *v > hi)
+      throw UsageError("flag --" + name + " needs a number in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                       "], got '" + it->second + "'");
+    return *v;
   }
 
  private:

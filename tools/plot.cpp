@@ -7,14 +7,15 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "commands.hpp"
+#include "number.hpp"
 
 #ifndef PIG_TOOLS_SOURCE_DIR
 #define PIG_TOOLS_SOURCE_DIR ""
@@ -103,14 +104,13 @@ int cmd_plot(int argc, char** argv) {
       value = argv[++i];
     }
     if (name == "cost-limit" || name == "until") {
-      char* end = nullptr;
-      const double v = std::strtod(value.c_str(), &end);
-      if (value.empty() || end != value.c_str() + value.size() || !std::isfinite(v)) {
+      const std::optional<double> v = parse_whole<double>(value);
+      if (!v) {
         std::fprintf(stderr, "pig plot: flag --%s needs a number, got '%s'\n", name.c_str(), value.c_str());
         return kExitUsage;
       }
       // A budget of zero or less would leave nothing to plot.
-      if (name == "until" && !(v > 0)) {
+      if (name == "until" && !(*v > 0)) {
         std::fprintf(stderr, "pig plot: flag --until needs a positive number of env steps, got '%s'\n",
                      value.c_str());
         return kExitUsage;

@@ -84,13 +84,13 @@ def at_or_before(xs, ys, x):
     return found
 
 
-def write_table(path, labels, records, a):
-    """The return and cost panels' numbers (and λ with --multiplier) as a Markdown table."""
+def write_table(path, labels, curves, a):
+    """The return and cost panels' numbers (and λ with --multiplier) as a Markdown table;
+    curves[p][i] is panel p's series of run i, as plotted."""
     groups = {}
-    for label, (run_path, recs) in zip(labels, records):
-        ret = series(run_path, recs, a.kind, a.x, a.return_key, a.until)
-        cost = series(run_path, recs, a.kind, a.x, a.cost_key, a.until)
-        lam = series(run_path, recs, "train", "step", "lambda", a.until) if a.multiplier else None
+    for i, label in enumerate(labels):
+        ret, cost = curves[0][i], curves[1][i]
+        lam = curves[2][i] if a.multiplier else None
         groups.setdefault(label, []).append((ret, cost, lam))
     # Columns: the x values every run of some label reached, in order.
     columns = set()
@@ -163,11 +163,15 @@ def main(argv=None):
     labels = [a.label[i] if a.label else os.path.basename(os.path.normpath(run)) for i, run in enumerate(a.runs)]
     records = [read_records(run) for run in a.runs]
 
+    # Each run's series per panel, extracted once for the plot and the table.
+    curves = [[series(path, recs, kind, x_key, key, a.until) for path, recs in records]
+              for kind, x_key, key, _ in panels]
+
     fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4))
-    for ax, (kind, x_key, key, ylabel) in zip(axes, panels):
+    for ax, (_, _, _, ylabel), panel in zip(axes, panels, curves):
         groups = {}
-        for label, (path, recs) in zip(labels, records):
-            groups.setdefault(label, []).append(series(path, recs, kind, x_key, key, a.until))
+        for label, run in zip(labels, panel):
+            groups.setdefault(label, []).append(run)
         for label, runs in groups.items():
             n = min(len(xs) for xs, _ in runs)
             x = runs[0][0][:n]
@@ -193,7 +197,7 @@ def main(argv=None):
     os.replace(tmp, a.out)
     print(f"plot: wrote {a.out}")
     if a.table:
-        write_table(a.table, labels, records, a)
+        write_table(a.table, labels, curves, a)
 
 
 if __name__ == "__main__":

@@ -6,15 +6,16 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "commands.hpp"
+#include "number.hpp"
 #include "pig/train/trainer.hpp"
 
 namespace pig::tools {
@@ -42,12 +43,10 @@ std::string get(const Record& r, const char* key) {
 
 /// A number of a record printed with %.*g, or "?" when absent, null or no number.
 std::string num(const Record& r, const char* key, int digits = 4) {
-  const std::string v = get(r, key);
-  char* end = nullptr;
-  const double x = std::strtod(v.c_str(), &end);
-  if (v.empty() || end != v.c_str() + v.size()) return "?";  // absent, null or not a number
+  const std::optional<double> x = parse_whole<double>(get(r, key));
+  if (!x) return "?";  // absent, null or not a number
   char buf[48];
-  std::snprintf(buf, sizeof buf, "%.*g", digits, x);
+  std::snprintf(buf, sizeof buf, "%.*g", digits, *x);
   return buf;
 }
 
@@ -70,10 +69,7 @@ std::vector<Record> read_records(const std::filesystem::path& p, int* bad) {
 /// Raises the latest step seen, *at, to an integer field of a record; a field that
 /// is missing or not an integer leaves it.
 void raise_to(const Record& r, const char* key, long long* at) {
-  const std::string v = get(r, key);
-  char* end = nullptr;
-  const long long x = std::strtoll(v.c_str(), &end, 10);
-  if (!v.empty() && end == v.c_str() + v.size()) *at = std::max(*at, x);
+  if (const std::optional<long long> x = parse_whole<long long>(get(r, key))) *at = std::max(*at, *x);
 }
 
 int status_of(const std::string& dir) {
@@ -107,10 +103,11 @@ int status_of(const std::string& dir) {
   const bool have_segs = fs::is_regular_file(d / "segments.jsonl", ec);
   if (have_segs) segs = read_records(d / "segments.jsonl", &bad);
   for (const Record& s : segs) raise_to(s, "from_step", &at);
-  const std::string steps = get(cfg, "steps");
-  if (steps.empty() || steps.find_first_not_of("0123456789") != std::string::npos || steps == "0")
-    pig::detail::raise((d / "config.json").string(), ": \"steps\" is missing or not a positive integer");
-  const long long total = std::stoll(steps);
+  const std::optional<long long> steps = parse_whole<long long>(get(cfg, "steps"));
+  if (!steps || *steps <= 0)
+    pig::detail::raise((d / "config.json").string(), ": \"steps\" is missing or not a positive integer, not '",
+                       get(cfg, "steps"), "'");
+  const long long total = *steps;
   std::printf("  progress    %lld / %lld env steps (%.1f%%)%s\n", at, total, 100.0 * double(at) / double(total),
               at >= total ? ", finished" : ", as far as its files tell");
   if (train) {

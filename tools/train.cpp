@@ -16,15 +16,13 @@
 #include <atomic>
 #include <chrono>
 #include <csignal>
-#include <cerrno>
-#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
 #include <exception>
 #include <filesystem>
-#include <limits>
+#include <optional>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -108,35 +106,19 @@ const Method& find_method(const std::string& name) {
 }
 
 /// A number of config.json, parsed whole (surrounding blanks aside). A hand-edited or
-/// damaged file then gets an error naming the file, the key and the text it holds,
-/// where std::stoll's would say only "stoll" and would take "12abc" as 12.
+/// damaged file then gets an error naming the file, the key and the text it holds.
 template <class T>
 T config_number(const std::string& path, const char* key, std::string text) {
   const std::size_t first = text.find_first_not_of(" \t\r");
   text = first == std::string::npos ? std::string() : text.substr(first, text.find_last_not_of(" \t\r") - first + 1);
-  const char* s = text.c_str();
-  char* end = nullptr;
-  errno = 0;
-  bool ok = !text.empty();
-  T v{};
-  if constexpr (std::is_floating_point_v<T>) {
-    v = static_cast<T>(std::strtod(s, &end));
-    ok = ok && std::isfinite(v);
-  } else if constexpr (std::is_unsigned_v<T>) {
-    v = static_cast<T>(std::strtoull(s, &end, 10));
-    ok = ok && text[0] != '-';  // strtoull wraps a negative number around
-  } else {
-    const long long x = std::strtoll(s, &end, 10);
-    ok = ok && x >= std::numeric_limits<T>::min() && x <= std::numeric_limits<T>::max();
-    v = static_cast<T>(x);
-  }
-  if (!ok || errno != 0 || end != s + text.size())
+  const std::optional<T> v = parse_whole<T>(text);
+  if (!v)
     pig::detail::raise(path, ": \"", key, "\" should be ",
                        std::is_floating_point_v<T> ? "a finite number"
                        : std::is_unsigned_v<T>     ? "an integer >= 0"
                                                    : "an integer",
                        " that fits its type, not '", text, "'");
-  return v;
+  return *v;
 }
 
 /// Reads DIR/config.json back into a TrainConfig (eval and export).
@@ -184,17 +166,6 @@ train::TrainConfig read_run_config(const std::string& dir) {
   return c;
 }
 
-double parse_double(const Args& a, const std::string& name, double fallback, double lo, double hi) {
-  if (!a.has(name)) return fallback;
-  const std::string s = a.str(name, "");
-  char* end = nullptr;
-  const double v = std::strtod(s.c_str(), &end);
-  if (s.empty() || end != s.c_str() + s.size() || !(v >= lo && v <= hi))
-    throw UsageError("flag --" + name + " needs a number in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                     "], got '" + s + "'");
-  return v;
-}
-
 TrainOptions parse_train(int argc, char** argv) {
   const Args a(argc, argv,
                {"method", "task", "preset", "obs", "steps", "seed", "out", "train-ratio", "prefill", "action-repeat",
@@ -219,7 +190,7 @@ TrainOptions parse_train(int argc, char** argv) {
   c.out = a.required("out");
   c.steps = a.integer("steps", 100000, 1, 1000000000LL);
   c.seed = static_cast<std::uint64_t>(a.integer("seed", 0, 0, (1LL << 62)));
-  c.train_ratio = parse_double(a, "train-ratio", 512, 0, 1e6);
+  c.train_ratio = a.number("train-ratio", 512, 0, 1e6);
   c.prefill = a.integer("prefill", 0, 0, 100000000LL);
   c.action_repeat = static_cast<int>(a.integer("action-repeat", env::kDefaultActionRepeat, 1, 1000));
   c.eval_every = a.integer("eval-every", 10000, 0, 1000000000LL);
@@ -227,20 +198,20 @@ TrainOptions parse_train(int argc, char** argv) {
   c.log_every = a.integer("log-every", 1000, 1, 1000000000LL);
   c.checkpoint_every = a.integer("checkpoint-every", 10000, 0, 1000000000LL);
   c.replay_capacity = a.integer("replay-capacity", 0, 0, 100000000LL);
-  c.cost_limit = parse_double(a, "cost-limit", 2.0, 0, 1e9);
+  c.cost_limit = a.number("cost-limit", 2.0, 0, 1e9);
   c.lagrangian = a.str("lagrangian", c.lagrangian);
   if (c.lagrangian != "augmented" && c.lagrangian != "pid")
     throw UsageError("flag --lagrangian must be augmented or pid, got '" + c.lagrangian + "'");
   c.cost_estimator = a.str("cost-estimator", c.cost_estimator);
   if (c.cost_estimator != "sum" && c.cost_estimator != "mean")
     throw UsageError("flag --cost-estimator must be sum or mean, got '" + c.cost_estimator + "'");
-  c.lagrange_init = parse_double(a, "lagrange-init", c.lagrange_init, 0, 1e6);
-  c.penalty_init = parse_double(a, "penalty-init", c.penalty_init, 1e-30, 1.0);
-  c.penalty_growth = parse_double(a, "penalty-growth", c.penalty_growth, 0, 1.0);
-  c.pid_kp = parse_double(a, "pid-kp", c.pid_kp, 0, 1e6);
-  c.pid_ki = parse_double(a, "pid-ki", c.pid_ki, 0, 1e6);
-  c.pid_kd = parse_double(a, "pid-kd", c.pid_kd, 0, 1e6);
-  c.pid_max = parse_double(a, "pid-max", c.pid_max, 0, 1e9);
+  c.lagrange_init = a.number("lagrange-init", c.lagrange_init, 0, 1e6);
+  c.penalty_init = a.number("penalty-init", c.penalty_init, 1e-30, 1.0);
+  c.penalty_growth = a.number("penalty-growth", c.penalty_growth, 0, 1.0);
+  c.pid_kp = a.number("pid-kp", c.pid_kp, 0, 1e6);
+  c.pid_ki = a.number("pid-ki", c.pid_ki, 0, 1e6);
+  c.pid_kd = a.number("pid-kd", c.pid_kd, 0, 1e6);
+  c.pid_max = a.number("pid-max", c.pid_max, 0, 1e9);
   if (c.lagrangian == "pid" && (a.has("lagrange-init") || a.has("penalty-init") || a.has("penalty-growth")))
     throw UsageError("flags --lagrange-init, --penalty-init and --penalty-growth belong to --lagrangian augmented");
   if (c.lagrangian == "augmented" && (a.has("pid-kp") || a.has("pid-ki") || a.has("pid-kd") || a.has("pid-max")))
