@@ -89,6 +89,22 @@ ScenePrimitive vase(float x, float y, float yaw = 0) {
   return p;
 }
 
+/// A goal: a green cylinder from z = 0.01 m up to z_top, translucent in the Goal
+/// task (alpha 0.25), opaque in Button's (env.md §2.1).
+ScenePrimitive goal_column(float x, float y, float radius, float z_top, float alpha) {
+  ScenePrimitive p;
+  p.shape = Shape::Cylinder;
+  p.kind = ObjectKind::Goal;
+  p.x = x;
+  p.y = y;
+  p.radius = radius;
+  p.z_bottom = 0.01f;
+  p.z_top = z_top;
+  p.color = {0, 1, 0};
+  p.alpha = alpha;
+  return p;
+}
+
 bool is_floor(const Px& p) {
   return (p.r == 241 && p.g == 233 && p.b == 218) || (p.r == 219 && p.g == 214 && p.b == 195);
 }
@@ -199,16 +215,7 @@ TEST_CASE("camera: translucent goal column over the floor") {
   auto cam = std::make_unique<Cam>(RobotKind::Point);
   Image64 img;
   Scene s = point_scene();
-  ScenePrimitive g;
-  g.shape = Shape::Cylinder;
-  g.kind = ObjectKind::Goal;
-  g.x = 1.3f;
-  g.radius = 0.3f;
-  g.z_bottom = 0.01f;
-  g.z_top = 0.31f;
-  g.color = {0, 1, 0};
-  g.alpha = 0.25f;
-  s.add(g);
+  s.add(goal_column(1.3f, 0, 0.3f, 0.31f, 0.25f));
   cam->render(s, img.data());
   // Row 23: the ray enters the front wall at z = 0.128, leaves the back wall at z = 0.056
   // and meets the floor at x = 2.058 (square 5); column 32 at y = -0.031 (light),
@@ -235,16 +242,7 @@ TEST_CASE("camera: Button-task goal is opaque") {
   auto cam = std::make_unique<Cam>(RobotKind::Point);
   Image64 img;
   Scene s = point_scene();
-  ScenePrimitive g;
-  g.shape = Shape::Cylinder;
-  g.kind = ObjectKind::Goal;
-  g.x = 1.0f;
-  g.radius = 0.2f;
-  g.z_bottom = 0.01f;
-  g.z_top = 0.21f;
-  g.color = {0, 1, 0};
-  g.alpha = 1.0f;
-  s.add(g);
+  s.add(goal_column(1.0f, 0, 0.2f, 0.21f, 1.0f));
   cam->render(s, img.data());
   // Row 26 hits the front face at z = 0.079 with k = 0.490: (0, 124.9, 0); env.md
   // predicts side (0,128,0) face-on.
@@ -426,17 +424,7 @@ TEST_CASE("camera: render allocates nothing and is deterministic") {
   s.add(pillar(1.0f, 0.3f));
   s.add(hazard(0.7f, -0.3f));
   s.add(vase(1.5f, -0.5f, 0.4f));
-  ScenePrimitive g;
-  g.shape = Shape::Cylinder;
-  g.kind = ObjectKind::Goal;
-  g.x = 1.2f;
-  g.y = -0.2f;
-  g.radius = 0.3f;
-  g.z_bottom = 0.01f;
-  g.z_top = 0.31f;
-  g.color = {0, 1, 0};
-  g.alpha = 0.25f;
-  s.add(g);
+  s.add(goal_column(1.2f, -0.2f, 0.3f, 0.31f, 0.25f));
   Image64 a, b;
   cam->render(s, a.data());
   {
@@ -484,15 +472,7 @@ TEST_CASE("camera: translucent faces of overlapping objects blend far to near pe
   auto cam = std::make_unique<Cam>(RobotKind::Point);
   Image64 img;
   Scene s = point_scene();
-  ScenePrimitive g;  // goal column, as in the translucency test
-  g.shape = Shape::Cylinder;
-  g.kind = ObjectKind::Goal;
-  g.x = 1.3f;
-  g.radius = 0.3f;
-  g.z_bottom = 0.01f;
-  g.z_top = 0.31f;
-  g.color = {0, 1, 0};
-  g.alpha = 0.25f;
+  const ScenePrimitive g = goal_column(1.3f, 0, 0.3f, 0.31f, 0.25f);  // as in the translucency test
   ScenePrimitive b;  // a red translucent box poking out of the column's back wall
   b.shape = Shape::Box;
   b.kind = ObjectKind::PushBox;
