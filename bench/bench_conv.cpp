@@ -2,7 +2,8 @@
 // The image encoder and decoder chains of algo.md §2 at the sizes the model
 // uses (64x64x3, depth 16: stages 16/32/64/128; decoder from a 512 feature),
 // forward alone and forward + backward, and each inner layer of the two
-// chains in both of its forms (BM_Conv/<layer>/<im2col|winograd>/..., conv2d.hpp).
+// chains in both of its forms (BM_Conv/<layer>/<im2col|winograd>/..., conv2d.hpp),
+// the encoder's also with the kernel packed once (.../forward1_packed).
 // FLOPS counts the direct convolution's GEMM work (2 flops per multiply-add of
 // every conv / linear product, as im2col computes it; LN, SiLU, im2col and
 // col2im are the overhead the rate absorbs). The Winograd form does 9/16 of
@@ -168,6 +169,8 @@ struct LayerBench {
   }
   void forward() { L::forward(p.set, in.set.x.map(), out.set.x.map(), ws.set); }
   void backward() { L::backward(p.set, in.set.x.map(), out.set.dx.map(), in.set.dx.map(), g.set, ws.set); }
+  void prepare() { L::prepare_forward(p.set, ws.set); }
+  void forward_prepared() { L::forward_prepared(p.set, in.set.x.map(), out.set.x.map(), ws.set); }
 };
 
 /// Multiply-adds of the direct form of one layer per image: 16 Cin Cout per
@@ -183,6 +186,14 @@ template <class L, int B>
 void BM_ConvLayerForward(benchmark::State& state) {
   auto b = std::make_unique<LayerBench<L, B>>();
   pig::bench::run(state, 2 * layer_macs<L>() * B, [&] { b->forward(); });
+}
+/// Forward with the kernel packed once beforehand (Conv2D::prepare_forward),
+/// as the deployed controller runs its encoder.
+template <class L, int B>
+void BM_ConvLayerForwardPacked(benchmark::State& state) {
+  auto b = std::make_unique<LayerBench<L, B>>();
+  b->prepare();
+  pig::bench::run(state, 2 * layer_macs<L>() * B, [&] { b->forward_prepared(); });
 }
 template <class L, int B>
 void BM_ConvLayerForwardBackward(benchmark::State& state) {
@@ -223,9 +234,21 @@ using Dec2 = pig::nn::ConvTranspose2D<S, 16, 16, 32, 16, false, A>;
       ->Name("BM_Conv/" name "/winograd/forward1")                                                                    \
       ->Unit(benchmark::kMicrosecond)
 
+// The encoder's layers also with their kernels packed once (forward1_packed).
+#define PIG_BENCH_CONV_PACKED(Layer, name)                                                                            \
+  BENCHMARK(BM_ConvLayerForwardPacked<Layer<ConvAlgo::Im2col>, 1>)                                                    \
+      ->Name("BM_Conv/" name "/im2col/forward1_packed")                                                               \
+      ->Unit(benchmark::kMicrosecond);                                                                                \
+  BENCHMARK(BM_ConvLayerForwardPacked<Layer<ConvAlgo::Winograd>, 1>)                                                  \
+      ->Name("BM_Conv/" name "/winograd/forward1_packed")                                                             \
+      ->Unit(benchmark::kMicrosecond)
+
 PIG_BENCH_CONV_LAYER(Enc1, "enc1_32x32x16-32");
 PIG_BENCH_CONV_LAYER(Enc2, "enc2_16x16x32-64");
 PIG_BENCH_CONV_LAYER(Enc3, "enc3_8x8x64-128");
+PIG_BENCH_CONV_PACKED(Enc1, "enc1_32x32x16-32");
+PIG_BENCH_CONV_PACKED(Enc2, "enc2_16x16x32-64");
+PIG_BENCH_CONV_PACKED(Enc3, "enc3_8x8x64-128");
 PIG_BENCH_CONV_LAYER(Dec0, "dec0_4x4x128-64");
 PIG_BENCH_CONV_LAYER(Dec1, "dec1_8x8x64-32");
 PIG_BENCH_CONV_LAYER(Dec2, "dec2_16x16x32-16");

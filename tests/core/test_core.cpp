@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <numeric>
 #include <vector>
 
@@ -134,6 +135,48 @@ TEST_CASE("symlog/symexp: values by hand, inverse pair, derivative") {
   CHECK(pig::sigmoid(-800.0) >= 0.0);
   CHECK(pig::sigmoid(800.0) == 1.0);
   CHECK(pig::softplus(1000.0) == doctest::Approx(1000.0));
+}
+
+TEST_CASE("all_finite: every position of NaN and +-Inf is caught, extreme finite values pass") {
+  // 12288 = one 64x64x3 frame, the size the policy checks each step; the odd
+  // size covers a vector tail after the packets.
+  Eigen::Matrix<float, Eigen::Dynamic, 1> big = Eigen::Matrix<float, Eigen::Dynamic, 1>::Constant(12288, 0.5f);
+  Eigen::Matrix<float, 37, 1> odd = Eigen::Matrix<float, 37, 1>::Constant(-2.0f);
+  CHECK(pig::all_finite(big));
+  CHECK(pig::all_finite(odd));
+  // The largest and smallest floats and a denormal are finite (x * 0 must not overflow).
+  big(0) = std::numeric_limits<float>::max();
+  big(1) = std::numeric_limits<float>::lowest();
+  big(2) = std::numeric_limits<float>::denorm_min();
+  odd(36) = -std::numeric_limits<float>::max();
+  CHECK(pig::all_finite(big));
+  CHECK(pig::all_finite(odd));
+  const float bad[] = {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+                       -std::numeric_limits<float>::infinity()};
+  for (float b : bad) {
+    for (int i : {0, 5, 15, 16, 4095, 12287}) {
+      const float keep = big(i);
+      big(i) = b;
+      CHECK_MESSAGE(!pig::all_finite(big), "value ", b, " at ", i);
+      big(i) = keep;
+    }
+    for (int i = 0; i < 37; ++i) {
+      const float keep = odd(i);
+      odd(i) = b;
+      CHECK_MESSAGE(!pig::all_finite(odd), "value ", b, " at ", i);
+      odd(i) = keep;
+    }
+  }
+  // +Inf and -Inf together (their sum alone would be NaN too, but so is each one).
+  big(7) = bad[1];
+  big(8) = bad[2];
+  CHECK(!pig::all_finite(big));
+  // A block of a larger matrix: only its own coefficients count.
+  Eigen::Matrix<double, 8, 8> m = Eigen::Matrix<double, 8, 8>::Ones();
+  m(7, 7) = std::numeric_limits<double>::quiet_NaN();
+  CHECK(pig::all_finite(m.topLeftCorner<7, 7>()));
+  CHECK(!pig::all_finite(m));
+  CHECK(pig::all_finite(Eigen::Matrix<float, Eigen::Dynamic, 1>()));
 }
 
 TEST_CASE("alloc counter fires on operator new and on malloc") {

@@ -132,4 +132,98 @@ TEST_CASE_TEMPLATE("gemm gives the same floats whatever the machine's cache size
   check_cache_independent<S, 300, 260, 700>();
 }
 
+namespace {
+
+template <class S, int M, int K, int N, int Nc, bool TA>
+struct PackedSet {
+  using Scalar = S;
+  using Packed = pig::PackedLhs<S, M, K, N>;
+  pig::Tensor<S, TA ? K : M, TA ? M : K> a;
+  pig::Tensor<S, Packed::size> packed;
+  pig::Tensor<S, K, Nc> b;
+  pig::Tensor<S, M, Nc> c, c_ref;
+  template <class F>
+  void each(F&& f) {
+    f("a", a);
+    f("packed", packed);
+    f("b", b);
+    f("c", c);
+    f("c_ref", c_ref);
+  }
+};
+
+/// PackedLhs<M, K, N>::product against gemm() on B of Nc columns: bit for bit
+/// when Nc == N (the packing's own shape), against a naive loop otherwise, for
+/// beta = 0 (C ignored, NaNs included) and a general alpha and beta; and no
+/// allocation once warm.
+template <class S, int M, int K, int N, int Nc, bool TA>
+void check_packed() {
+  using Set = PackedSet<S, M, K, N, Nc, TA>;
+  using Packed = typename Set::Packed;
+  CAPTURE(M);
+  CAPTURE(K);
+  CAPTURE(N);
+  CAPTURE(Nc);
+  auto t = std::make_unique<pig::Bound<Set>>();
+  auto& s = t->set;
+  pig::Rng rng(M * 17 + K * 5 + N + Nc);
+  for (int i = 0; i < s.a.size; ++i) s.a.data[i] = static_cast<S>(rng.normal());
+  for (int i = 0; i < s.b.size; ++i) s.b.data[i] = static_cast<S>(rng.normal());
+  auto A = [&]() {
+    if constexpr (TA)
+      return s.a.map().transpose();
+    else
+      return s.a.map();
+  };
+  Packed::pack(A(), s.packed.data);
+  for (S beta : {S(0), S(-0.5)}) {
+    const S alpha = beta == S(0) ? S(1) : S(0.75);
+    for (int i = 0; i < s.c.size; ++i)
+      s.c.data[i] = s.c_ref.data[i] = beta == S(0) ? std::numeric_limits<S>::quiet_NaN() : static_cast<S>(rng.normal());
+    const std::vector<double> c0(s.c.data, s.c.data + s.c.size);
+    Packed::product(s.c.map(), s.packed.data, s.b.map(), alpha, beta);
+    // Bit for bit on the packing's own shape; where gemm() does not block, A is
+    // kept column-major, which Eigen's small products may round differently
+    // from a transposed (row-major) A, so that case is held to the loop.
+    if constexpr (Nc == N && (Packed::blocked || !TA)) {
+      pig::gemm(s.c_ref.map(), A(), s.b.map(), alpha, beta);
+      CHECK(std::memcmp(s.c.data, s.c_ref.data, sizeof(S) * s.c.size) == 0);
+    } else {
+      double worst = 0;
+      for (int i = 0; i < M; ++i)
+        for (int j = 0; j < Nc; ++j) {
+          double ref = beta == S(0) ? 0.0 : beta * c0[j * M + i];
+          for (int k = 0; k < K; ++k) ref += alpha * double(TA ? s.a(k, i) : s.a(i, k)) * double(s.b(k, j));
+          worst = std::max(worst, std::abs(ref - double(s.c(i, j))));
+        }
+      CHECK(worst < (std::is_same_v<S, float> ? 1e-3 : 1e-10));
+    }
+  }
+  pig::test::AllocScope scope;
+  Packed::product(s.c.map(), s.packed.data, s.b.map());
+  CHECK(scope.count() == 0);
+}
+
+}  // namespace
+
+TEST_CASE_TEMPLATE("packed left operand: the same floats as gemm, without repacking", S, float, double) {
+  pig::warm_up_gemm<S>();
+  // The encoder's im2col stages at batch 1 (Cout x 16 Cin) * (16 Cin x pixels).
+  check_packed<S, 16, 48, 1024, 1024, false>();
+  check_packed<S, 64, 512, 64, 64, false>();
+  check_packed<S, 128, 1024, 16, 16, false>();  // depth past one L1 block: two depth blocks
+  // A Winograd point product at batch 1 (Cf x 4C) * (4C x tiles), and a transposed A.
+  check_packed<S, 128, 256, 4, 4, false>();
+  check_packed<S, 37, 53, 45, 45, true>();       // rows that are no multiple of a packet
+  check_packed<S, 700, 260, 300, 300, false>();  // several row blocks of the output
+  // Another column count than the packing's (a batch's last, smaller block).
+  check_packed<S, 64, 512, 64, 40, false>();
+  check_packed<S, 37, 53, 45, 90, true>();
+  // Shapes gemm() does not block: A is kept as it is.
+  check_packed<S, 40, 33, 1, 1, false>();
+  check_packed<S, 5, 3, 7, 7, true>();
+  static_assert(!pig::PackedLhs<float, 5, 3, 7>::blocked && pig::PackedLhs<float, 5, 3, 7>::size == 15);
+  static_assert(pig::PackedLhs<float, 128, 1024, 16>::blocked && pig::PackedLhs<float, 128, 1024, 16>::size >= 128 * 1024);
+}
+
 }  // namespace test_gemm

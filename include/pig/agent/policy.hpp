@@ -23,6 +23,7 @@
 
 #include "pig/core/error.hpp"
 #include "pig/core/gemm.hpp"
+#include "pig/core/math.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"
 #include "pig/dist/normal_head.hpp"
@@ -156,11 +157,24 @@ class Policy {
   void act_prepared(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
                     const typename Actor::Params& actor, Rng& rng, bool sample, float* actions) {
     Work& w = work_->set;
-    PIG_CHECK(w.obs.map().allFinite(), "Policy::act: the observation holds NaN or Inf");
+    PIG_CHECK(all_finite(w.obs.map()), "Policy::act: the observation holds NaN or Inf");
     Codec::encode_enc(enc, w.obs.map(), w.embed.map(), w.enc);
-    R::posterior(rssm, w.img.h.map(), w.embed.map(), w.post);
-    detail::act_from_posterior<typename R::Dist, Actor, Normal>(actor, w, rng, sample);
-    for (int i = 0; i < A * W; ++i) actions[i] = static_cast<float>(w.a_prev.data[i]);
+    finish_act(rssm, actor, rng, sample, actions);
+  }
+
+  /// Packs the encoder's kernels into the workspace for act_frozen. Call again
+  /// whenever enc changes: act_frozen reads the packed copy, not enc's kernels.
+  void freeze_encoder(const typename Codec::Enc::Params& enc) { Codec::prepare_enc(enc, work_->set.enc); }
+
+  /// act_prepared with the encoder kernels packed by the last freeze_encoder
+  /// (enc must be the parameters frozen then): the same actions without the
+  /// per-call packing, for a policy whose parameters are fixed.
+  void act_frozen(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
+                  const typename Actor::Params& actor, Rng& rng, bool sample, float* actions) {
+    Work& w = work_->set;
+    PIG_CHECK(all_finite(w.obs.map()), "Policy::act: the observation holds NaN or Inf");
+    Codec::encode_enc_prepared(enc, w.obs.map(), w.embed.map(), w.enc);
+    finish_act(rssm, actor, rng, sample, actions);
   }
 
   /// The recurrent state (for inspection and checkpoints of a running controller).
@@ -168,6 +182,14 @@ class Policy {
   Work& work() { return work_->set; }
 
  private:
+  void finish_act(const typename R::Params& rssm, const typename Actor::Params& actor, Rng& rng, bool sample,
+                  float* actions) {
+    Work& w = work_->set;
+    R::posterior(rssm, w.img.h.map(), w.embed.map(), w.post);
+    detail::act_from_posterior<typename R::Dist, Actor, Normal>(actor, w, rng, sample);
+    for (int i = 0; i < A * W; ++i) actions[i] = static_cast<float>(w.a_prev.data[i]);
+  }
+
   std::unique_ptr<Bound<Work>> work_;
 };
 

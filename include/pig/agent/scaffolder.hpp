@@ -31,6 +31,7 @@
 
 #include "pig/agent/policy.hpp"
 #include "pig/agent/safe_dreamer.hpp"
+#include "pig/core/math.hpp"
 #include "pig/model/imagine.hpp"
 #include "pig/model/privileged_world_model.hpp"
 
@@ -136,7 +137,7 @@ class ExplorePolicy {
     Work& w = work_->set;
     for (int i = 0; i < Obs; ++i) w.obs(i, 0) = obs[i];
     for (int i = 0; i < PrivN; ++i) w.priv(i, 0) = S(priv[i]);
-    PIG_CHECK(w.obs.map().allFinite() && w.priv.map().allFinite(),
+    PIG_CHECK(all_finite(w.obs.map()) && all_finite(w.priv.map()),
               "ExplorePolicy::act: the observation or the privileged vector holds NaN or Inf");
     const bool first[1] = {is_first};
     detail::prior_step<RP>(wm.prssm, first, w);

@@ -32,8 +32,10 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cstdint>
 #include <cstdlib>
 #include <new>
+#include <type_traits>
 
 #include "pig/core/config.hpp"
 #include "pig/core/tensor.hpp"
@@ -57,7 +59,7 @@ inline constexpr Eigen::Index kNominalBlockL2 = 1572864;
 /// kc is a multiple of 8 unless it is the whole depth; mc of the kernel's mr
 /// and nc of its nr unless they are the whole extent.
 template <class S>
-void gemm_blocking(Eigen::Index& k, Eigen::Index& m, Eigen::Index& n) {
+constexpr void gemm_blocking(Eigen::Index& k, Eigen::Index& m, Eigen::Index& n) {
   using Traits = Eigen::internal::gebp_traits<S, S>;
   using Index = Eigen::Index;
   constexpr Index mr = Traits::mr, nr = Traits::nr;
@@ -107,6 +109,31 @@ void gemm_blocking(Eigen::Index& k, Eigen::Index& m, Eigen::Index& n) {
   }
 }
 
+/// Capacities (scalars) of the packing scratch for A and B: the block sizes
+/// Eigen chooses for a large product are bounded by the cache sizes; twice
+/// those covers every product (others are clamped).
+template <class S>
+constexpr Eigen::Index scratch_cap(bool for_a) {
+  Eigen::Index k = 1 << 14, m = 1 << 14, n = 1 << 14;
+  gemm_blocking<S>(k, m, n);
+  return std::max<Eigen::Index>(2 * (for_a ? m : n) * k, 1 << 16);
+}
+
+/// gemm()'s block sizes for an (m x k) * (k x n) product: gemm_blocking()'s,
+/// clamped to the scratch capacities.
+struct GemmBlocks {
+  Eigen::Index kc, mc, nc;
+};
+template <class S>
+constexpr GemmBlocks gemm_blocks(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
+  Eigen::Index kc = k, mc = m, nc = n;
+  gemm_blocking<S>(kc, mc, nc);
+  // Any positive block sizes are valid for the kernel; clamp to capacity.
+  if (mc * kc > scratch_cap<S>(true)) mc = std::max<Eigen::Index>(1, scratch_cap<S>(true) / kc);
+  if (kc * nc > scratch_cap<S>(false)) nc = std::max<Eigen::Index>(1, scratch_cap<S>(false) / kc);
+  return {kc, mc, nc};
+}
+
 /// Per-thread packing scratch for the GEBP kernel: one allocation per thread
 /// for the life of the thread.
 template <class S>
@@ -129,12 +156,8 @@ class GemmScratch {
 
  private:
   GemmScratch() {
-    // The block sizes Eigen chooses for a large product are bounded by the
-    // cache sizes; twice those covers every product (others are clamped).
-    Eigen::Index k = 1 << 14, m = 1 << 14, n = 1 << 14;
-    gemm_blocking<S>(k, m, n);
-    cap_a_ = std::max<Eigen::Index>(2 * m * k, 1 << 16);
-    cap_b_ = std::max<Eigen::Index>(2 * k * n, 1 << 16);
+    cap_a_ = scratch_cap<S>(true);
+    cap_b_ = scratch_cap<S>(false);
     a_ = alloc(cap_a_);
     b_ = alloc(cap_b_);
   }
@@ -156,16 +179,12 @@ class ScratchBlocking : public Eigen::internal::level3_blocking<S, S> {
  public:
   ScratchBlocking(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
     GemmScratch<S>& s = GemmScratch<S>::get();
-    Eigen::Index kc = k, mc = m, nc = n;
-    gemm_blocking<S>(kc, mc, nc);
-    // Any positive block sizes are valid for the kernel; clamp to capacity.
-    if (mc * kc > s.cap_a()) mc = std::max<Eigen::Index>(1, s.cap_a() / kc);
-    if (kc * nc > s.cap_b()) nc = std::max<Eigen::Index>(1, s.cap_b() / kc);
+    const GemmBlocks b = gemm_blocks<S>(m, n, k);
     this->m_blockA = s.a();
     this->m_blockB = s.b();
-    this->m_mc = mc;
-    this->m_nc = nc;
-    this->m_kc = kc;
+    this->m_mc = b.mc;
+    this->m_nc = b.nc;
+    this->m_kc = b.kc;
   }
 };
 
@@ -231,5 +250,136 @@ void gemm(const Eigen::MatrixBase<DC>& C_, const Eigen::MatrixBase<DA>& A, const
                                                                             nullptr);
   }
 }
+
+/// A constant left operand A (M x K), packed once for products A * B with B
+/// of N columns, so that each product skips the packing of A that gemm() does
+/// on every call. For a controller's convolution kernels at batch 1 that
+/// packing is a copy of every weight per step (the 8x8x64 -> 128 kernel is
+/// 512 KiB), as long as the product itself.
+///
+/// pack() lays A out in the blocks gemm() would make for an (M x K) * (K x N)
+/// product, in the order gemm()'s loop visits them (row blocks outer, depth
+/// blocks inner), so product() with an N-column B runs the same kernels on the
+/// same packed panels and gives the same floats as gemm(C, A, B, alpha, beta).
+/// (Shapes gemm() does not block keep A column-major; for a transposed A,
+/// Eigen's small products may round those differently.)
+/// A B of another column count is multiplied with the same row and depth
+/// blocks (any blocking is valid for the kernel): deterministic, though not
+/// always bit-equal to gemm() of that shape. The packed form is `size`
+/// scalars in storage the caller owns (a workspace tensor).
+template <class S, int M, int K, int N>
+struct PackedLhs {
+  static_assert(M > 0 && K > 0 && N > 0, "PackedLhs: sizes must be positive.");
+
+ private:
+  using Traits = Eigen::internal::gebp_traits<S, S>;
+  /// gemm()'s blocks for (M x K) * (K x N), with mc and nc cut to the extents as its loop does.
+  static constexpr detail::GemmBlocks blocks() {
+    detail::GemmBlocks b = detail::gemm_blocks<S>(M, N, K);
+    b.mc = std::min<Eigen::Index>(M, b.mc);
+    b.nc = std::min<Eigen::Index>(N, b.nc);
+    return b;
+  }
+  static constexpr detail::GemmBlocks kBlocks = blocks();
+  /// The kernel reads packed A with aligned loads, so every block starts aligned.
+  static constexpr Eigen::Index kAlign = static_cast<Eigen::Index>(kTensorAlignBytes / sizeof(S));
+  static constexpr Eigen::Index aligned(Eigen::Index n) { return (n + kAlign - 1) / kAlign * kAlign; }
+  static constexpr Eigen::Index packed_size() {
+    Eigen::Index total = 0;
+    for (Eigen::Index i2 = 0; i2 < M; i2 += kBlocks.mc)
+      for (Eigen::Index k2 = 0; k2 < K; k2 += kBlocks.kc)
+        total += aligned((std::min<Eigen::Index>(i2 + kBlocks.mc, M) - i2) * (std::min<Eigen::Index>(k2 + kBlocks.kc, K) - k2));
+    return total;
+  }
+
+ public:
+  /// Whether product() uses the packed panels: the shapes gemm() sends to
+  /// Eigen's GEBP kernel. Matrix-vector and tiny products read A in place.
+  static constexpr bool blocked = !(N == 1 || M == 1 || static_cast<long>(M) * N * K <= detail::kLazyProductMacs);
+  /// Scalars of the packed form (blocks padded to alignment); dst of pack()
+  /// must be aligned to kTensorAlignBytes, as Tensor storage is.
+  static constexpr int size = blocked ? static_cast<int>(packed_size()) : M * K;
+  /// dst (size scalars) = A in packed form (A unpacked, column-major, when !blocked).
+  template <class DA>
+  static void pack(const Eigen::MatrixBase<DA>& A, S* dst) {
+    static_assert(DA::RowsAtCompileTime == M && DA::ColsAtCompileTime == K, "PackedLhs::pack: A must be M x K.");
+    static_assert(std::is_same_v<typename DA::Scalar, S>, "PackedLhs::pack: A must have the scalar type S.");
+    if constexpr (!blocked) {
+      Eigen::Map<Eigen::Matrix<S, M, K>> unpacked(dst);
+      unpacked = A;
+    } else {
+      static_assert(static_cast<int>(Eigen::internal::traits<DA>::Flags & Eigen::DirectAccessBit) != 0,
+                    "PackedLhs::pack: A must be a map, block or transpose with direct memory access.");
+      eigen_assert(A.innerStride() == 1);
+      constexpr int Order = DA::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
+      using Mapper = Eigen::internal::const_blas_data_mapper<S, Eigen::Index, Order>;
+      Eigen::internal::gemm_pack_lhs<S, Eigen::Index, Mapper, Traits::mr, Traits::LhsProgress,
+                                     typename Traits::LhsPacket4Packing, Order>
+          pack_lhs;
+      const Mapper lhs(A.derived().data(), A.outerStride());
+      constexpr Eigen::Index kc = kBlocks.kc, mc = kBlocks.mc;
+      eigen_assert(reinterpret_cast<std::uintptr_t>(dst) % kTensorAlignBytes == 0);
+      S* at = dst;
+      for (Eigen::Index i2 = 0; i2 < M; i2 += mc) {
+        const Eigen::Index amc = std::min<Eigen::Index>(i2 + mc, M) - i2;
+        for (Eigen::Index k2 = 0; k2 < K; k2 += kc) {
+          const Eigen::Index akc = std::min<Eigen::Index>(k2 + kc, K) - k2;
+          pack_lhs(at, lhs.getSubMapper(i2, k2), akc, amc);
+          at += aligned(amc * akc);
+        }
+      }
+    }
+  }
+
+  /// C = alpha * A * B + beta * C with A from pack(); B (K x Nc), C (M x Nc).
+  /// When beta == 0, C's previous contents are ignored (NaNs included).
+  template <class DC, class DB>
+  static void product(const Eigen::MatrixBase<DC>& C_, const S* packed, const Eigen::MatrixBase<DB>& B, S alpha = 1,
+                      S beta = 0) {
+    constexpr int Nc = DC::ColsAtCompileTime;
+    static_assert(DC::RowsAtCompileTime == M && DB::RowsAtCompileTime == K && DB::ColsAtCompileTime == Nc &&
+                      Nc != Eigen::Dynamic,
+                  "PackedLhs::product: C must be M x Nc and B K x Nc, sizes known at compile time.");
+    static_assert(!DC::IsRowMajor || M == 1, "PackedLhs::product: C must be column-major.");
+    DC& C = out(C_);
+    if constexpr (!blocked) {
+      gemm(C, Eigen::Map<const Eigen::Matrix<S, M, K>>(packed), B, alpha, beta);
+    } else {
+      static_assert(static_cast<int>(Eigen::internal::traits<DB>::Flags & Eigen::DirectAccessBit) != 0,
+                    "PackedLhs::product: B must be a map, block or transpose with direct memory access.");
+      eigen_assert(B.innerStride() == 1 && C.innerStride() == 1);
+      if (beta == S(0))
+        C.setZero();
+      else if (beta != S(1))
+        C *= beta;
+      constexpr int RhsOrder = DB::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
+      using RhsMapper = Eigen::internal::const_blas_data_mapper<S, Eigen::Index, RhsOrder>;
+      using ResMapper = Eigen::internal::blas_data_mapper<S, Eigen::Index, Eigen::ColMajor, Eigen::Unaligned, 1>;
+      Eigen::internal::gemm_pack_rhs<S, Eigen::Index, RhsMapper, Traits::nr, RhsOrder> pack_rhs;
+      Eigen::internal::gebp_kernel<S, S, Eigen::Index, ResMapper, Traits::mr, Traits::nr, false, false> gebp;
+      const RhsMapper rhs(B.derived().data(), B.outerStride());
+      const ResMapper res(C.data(), C.outerStride());
+      constexpr Eigen::Index kc = kBlocks.kc, mc = kBlocks.mc;
+      const Eigen::Index nc = std::min<Eigen::Index>(kBlocks.nc, Nc);
+      S* blockB = detail::GemmScratch<S>::get().b();
+      // The loop of Eigen's general_matrix_matrix_product::run (sequential
+      // path), with A's panels read from `packed` instead of packed here.
+      const bool pack_rhs_once = mc != M && kc == K && nc == Nc;
+      const S* at = packed;
+      for (Eigen::Index i2 = 0; i2 < M; i2 += mc) {
+        const Eigen::Index amc = std::min<Eigen::Index>(i2 + mc, M) - i2;
+        for (Eigen::Index k2 = 0; k2 < K; k2 += kc) {
+          const Eigen::Index akc = std::min<Eigen::Index>(k2 + kc, K) - k2;
+          for (Eigen::Index j2 = 0; j2 < Nc; j2 += nc) {
+            const Eigen::Index anc = std::min<Eigen::Index>(j2 + nc, Nc) - j2;
+            if (!pack_rhs_once || i2 == 0) pack_rhs(blockB, rhs.getSubMapper(k2, j2), akc, anc);
+            gebp(res.getSubMapper(i2, j2), at, blockB, amc, akc, anc, alpha);
+          }
+          at += aligned(amc * akc);
+        }
+      }
+    }
+  }
+};
 
 }  // namespace pig

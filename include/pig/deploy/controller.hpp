@@ -18,7 +18,10 @@
 ///
 /// It needs pig::pig only (Eigen; no Box2D, no libpng): an embedded target
 /// links nothing else. Construction allocates (parameters, workspace, GEMM
-/// scratch); step() allocates nothing.
+/// scratch); step() allocates nothing. The parameters are fixed between
+/// loads, so the first step after a load packs the encoder's convolution
+/// kernels into the workspace (Policy::freeze_encoder) and every later step
+/// reuses them; the actions are those of the training-time policy.
 ///
 /// Files: `pig export` writes them (tools/export.cpp) in the checked
 /// checkpoint format (io/checkpoint.hpp) with one section "controller" holding
@@ -96,6 +99,7 @@ class Controller {
     ck.add("controller", *params_).add_value("controller.info", info);
     ck.load(path);
     loaded_ = true;
+    frozen_ = false;
     reset();
   }
 
@@ -149,14 +153,25 @@ class Controller {
   }
 
   const Params& params() const { return params_->set; }
-  Params& params() { return params_->set; }
+  /// Mutable parameters: the next step() packs the encoder's kernels again
+  /// from them, so edits made through this reference before that step count;
+  /// keep no reference across steps.
+  Params& params() {
+    frozen_ = false;
+    return params_->set;
+  }
   const typename Pol::Work& state() const { return policy_->work(); }
 
  private:
   const float* act() {
     PIG_CHECK(loaded_, "Controller::step: no controller file loaded");
     prepare();
-    policy_->act_prepared(params_->set.enc, params_->set.rssm, params_->set.actor, rng_, opt_.sample, action_);
+    // The kernels are fixed between loads, so they are packed once, not per step.
+    if (!frozen_) {
+      policy_->freeze_encoder(params_->set.enc);
+      frozen_ = true;
+    }
+    policy_->act_frozen(params_->set.enc, params_->set.rssm, params_->set.actor, rng_, opt_.sample, action_);
     first_ = false;
     prepared_ = false;
     return action_;
@@ -189,6 +204,7 @@ class Controller {
   bool first_ = true;
   bool prepared_ = false;  // policy_ holds h' for the state after the last step
   bool loaded_ = false;
+  bool frozen_ = false;  // policy_ holds the encoder kernels of params_ packed
   float action_[A] = {};
 };
 

@@ -83,6 +83,19 @@ struct ImageCodec {
                          EncWork<W>& w) {
     Enc::forward(pe, obs, e, w.ws);
   }
+
+  /// The parameter-only part of encode_enc (the conv kernels packed into w),
+  /// for callers whose encoder stays fixed over many calls.
+  template <int W>
+  static void prepare_enc(const typename Enc::Params& pe, EncWork<W>& w) {
+    Enc::prepare(pe, w.ws);
+  }
+  /// encode_enc after prepare_enc with the same parameters and w.
+  template <class X, class Y, int W>
+  static void encode_enc_prepared(const typename Enc::Params& pe, const Eigen::MatrixBase<X>& obs,
+                                  const Eigen::MatrixBase<Y>& e, EncWork<W>& w) {
+    Enc::forward_prepared(pe, obs, e, w.ws);
+  }
   template <class X, class Y, class DE, class G, int W>
   static void encode_backward(const Params& p, const Eigen::MatrixBase<X>& obs, EncWork<W>& w,
                               const Eigen::MatrixBase<Y>&, const Eigen::MatrixBase<DE>& de, G& g) {

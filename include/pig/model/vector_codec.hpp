@@ -91,6 +91,16 @@ struct VectorCodec {
     w.x.map() = obs.unaryExpr([](S v) { return symlog(v); });
     Enc::forward(pe, w.x.map(), e, w.c);
   }
+
+  /// The parameter-only part of encode_enc: nothing (an MLP reads its weights in place).
+  template <int W>
+  static void prepare_enc(const typename Enc::Params&, EncWork<W>&) {}
+  /// encode_enc after prepare_enc (the same computation).
+  template <class X, class Y, int W>
+  static void encode_enc_prepared(const typename Enc::Params& pe, const Eigen::MatrixBase<X>& obs,
+                                  const Eigen::MatrixBase<Y>& e, EncWork<W>& w) {
+    encode_enc(pe, obs, e, w);
+  }
   /// Accumulates encoder parameter gradients from de; the observation is a constant.
   template <class X, class Y, class DE, class G, int W>
   static void encode_backward(const Params& p, const Eigen::MatrixBase<X>&, EncWork<W>& w,

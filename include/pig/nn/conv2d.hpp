@@ -28,15 +28,20 @@
 /// kernel read in row-major order, so checkpoints map without a transpose.
 ///
 /// Winograd. Where the layer is wide enough (Cin >= 8, output sizes even) and
-/// a call covers at least 64 output tiles of 2x2 (over its whole batch: the
+/// a call covers at least 16 output tiles of 2x2 (over its whole batch: the
 /// kernel is transformed once per call), ConvAlgo::Auto computes the same
 /// convolution as a Winograd F(2x2, 2x2) product instead (winograd_k4s2.hpp):
 /// 9/16 of the GEMM work, the same result up to rounding. The encoder's first
-/// stage (3 channels) and batch-1 layers with few tiles stay on im2col, where
-/// the transforms cost more than they save (BM_Conv in bench/bench_conv.cpp:
-/// at batch 1 the 8x8x64 -> 128 stage, 4 tiles, takes 149 us in Winograd form
-/// against 113 us). ConvAlgo::Im2col and ConvAlgo::Winograd force one form
-/// (tests compare the two).
+/// stage (3 channels) and, at batch 1, its 4-tile last stage stay on im2col,
+/// where the transforms cost more than they save (BM_Conv in
+/// bench/bench_conv.cpp: at batch 1 the 8x8x64 -> 128 stage takes 78.5 us in
+/// Winograd form against 47.8 us). ConvAlgo::Im2col and ConvAlgo::Winograd
+/// force one form (tests compare the two).
+///
+/// The forward product's left operand, the kernel (or its 9 Winograd point
+/// kernels), is packed for the GEMM kernel by prepare_forward
+/// (pig::PackedLhs), once per call instead of once per block, and never
+/// again by a caller that keeps its kernel fixed.
 ///
 /// Follows the contract of layer.hpp. Cache<B> is forward's scratch (one batch
 /// block: the patch matrix, or the Winograd transforms and the transformed
@@ -82,10 +87,11 @@ constexpr int block_images(int per_image, int batch) {
 /// one scratch block holds, and that block's scratch. Wino is the layer's
 /// WinogradK4S2; K x P is one image's patch matrix (Conv2D's im2col of its
 /// input, ConvTranspose2D's patch-space output before col2im).
-template <class S, class Wino, ConvAlgo Algo, int K, int P>
+template <class S, class Wino, ConvAlgo Algo, int K, int P, int MinTiles>
 struct ConvForm {
   template <int B>
-  static constexpr bool winograd = Algo == ConvAlgo::Winograd || (Algo == ConvAlgo::Auto && Wino::template pays<B>);
+  static constexpr bool winograd =
+      Algo == ConvAlgo::Winograd || (Algo == ConvAlgo::Auto && Wino::template pays<B, MinTiles>);
 
  private:
   // if constexpr: a shape the Winograd form does not apply to has no tiles,
@@ -263,7 +269,14 @@ struct Conv2D {
   static constexpr int in_channels = Cin, out_channels = Cout;
 
  private:
-  using Form = detail::ConvForm<S, Wino, Algo, K, P>;
+  /// Auto's least tile count for the Winograd form: 16, the 16x16x32 -> 64
+  /// stage at batch 1. There the kernel transform and packing once per call
+  /// still leave it no slower than im2col, and with the kernel packed once
+  /// it is a third faster; at 4 tiles (8x8x64 -> 128, batch 1) it is much
+  /// slower per call (bench/README.md, "Kernels packed once": BM_Conv on
+  /// Zen 5, 35.2 against 36.0 us, 22.5 against 34.3, 78.5 against 47.8).
+  static constexpr int kWinogradMinTiles = 16;
+  using Form = detail::ConvForm<S, Wino, Algo, K, P, kWinogradMinTiles>;
 
  public:
   /// Whether a batch of B runs in the Winograd form.
@@ -283,9 +296,28 @@ struct Conv2D {
   };
   struct Grads : Params {};
 
-  /// Forward's scratch for one batch block; its batch B fixes the form.
+  /// The forward's kernel packed for its block product (pig::PackedLhs): W
+  /// (Cout x K) for P Nb patch columns, or the 9 Winograd point kernels.
   template <int B>
-  struct Cache : Form::template Scratch<B> {};
+  static constexpr int packed_kernel_size() {
+    if constexpr (winograd<B>)
+      return Wino::template packed_kernel_size<block<B>>;
+    else
+      return PackedLhs<S, Cout, K, P * block<B>>::size;
+  }
+
+  /// Forward's scratch for one batch block, and the kernel packed by
+  /// prepare_forward; its batch B fixes the form.
+  template <int B>
+  struct Cache : Form::template Scratch<B> {
+    using Scalar = S;
+    Tensor<S, packed_kernel_size<B>()> kp;
+    template <class F>
+    void each(F&& f) {
+      Form::template Scratch<B>::each(f);
+      f("kp", kp);
+    }
+  };
   /// Backward's scratch (the same).
   template <int B>
   struct Workspace : Cache<B> {};
@@ -301,15 +333,25 @@ struct Conv2D {
     forward_prepared(p, x, y, c);
   }
 
-  /// Transforms the kernel into c (Winograd form; nothing for im2col).
+  /// Packs the kernel into c for the block products (Winograd form: after
+  /// transforming it). forward_prepared reads only the packed copy, so a
+  /// caller whose kernel does not change (a deployed controller) prepares
+  /// once and skips the per-call packing, which at batch 1 costs about as
+  /// much as the product.
   template <int CB>
   static void prepare_forward(const Params& p, Cache<CB>& c) {
-    if constexpr (winograd<CB>) Wino::transform_kernel(p.w.map(), c.u.data);
+    if constexpr (winograd<CB>) {
+      Wino::transform_kernel(p.w.map(), c.u.data);
+      Wino::template pack_kernel<block<CB>>(c.u.data, c.kp.data);
+    } else {
+      PackedLhs<S, Cout, K, P * block<CB>>::pack(p.w.map(), c.kp.data);
+    }
   }
 
-  /// forward after prepare_forward with the same p and c.
+  /// forward after prepare_forward with the same kernel and c (p's kernel is
+  /// not read again).
   template <class X, class Y, int CB>
-  static void forward_prepared(const Params& p, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<Y>& y,
+  static void forward_prepared(const Params&, const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<Y>& y,
                                Cache<CB>& c) {
     constexpr int B = check_shapes<X, Y>();
     constexpr int Nb = B < block<CB> ? B : block<CB>;
@@ -318,14 +360,15 @@ struct Conv2D {
       if constexpr (winograd<CB>) {
         Wino::template transform_input<N>(x.derived().data() + std::ptrdiff_t(b0) * x.outerStride(), x.outerStride(),
                                           c.v.data);
-        Wino::template multiply<N>(c.u.data, c.v.data, c.m.data);
+        Wino::template multiply_packed<block<CB>, N>(c.kp.data, c.v.data, c.m.data);
         Wino::template transform_output<N, false>(c.m.data, out(y).data() + std::ptrdiff_t(b0) * y.outerStride(),
                                                   y.outerStride());
       } else {
         Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> col(c.col.data);
         gather<N>(x.template middleCols<N>(b0), col);
         //   Y_blk (cout x P N) = W (cout x K) * col (K x P N)
-        gemm(detail::view_as_mut<Cout, P * N>(out(y).template middleCols<N>(b0)), p.w.map(), col);
+        PackedLhs<S, Cout, K, P * block<CB>>::product(detail::view_as_mut<Cout, P * N>(out(y).template middleCols<N>(b0)),
+                                                       c.kp.data, col);
       }
     });
   }

@@ -27,7 +27,7 @@
 /// and backward is the mirror image: Q = im2col(dY), dWt += Q X^T, dX += Wt^T Q.
 /// Winograd. The layer is the adjoint of Conv2D<S, 2H, 2W, Cout, Cin> with
 /// kernel Wt^T, so its Winograd form (ConvAlgo::Auto where Cout >= 8, H and W
-/// are even and a call covers at least 64 tiles, as in Conv2D) runs that convolution's
+/// are even and a call covers at least 64 tiles) runs that convolution's
 /// transforms backwards: forward is Conv2D's input gradient, the input
 /// gradient is Conv2D's forward, and the kernel gradients coincide
 /// (winograd_k4s2.hpp). The decoder's last stage (3 channels) stays on im2col.
@@ -67,7 +67,11 @@ struct ConvTranspose2D {
   static constexpr bool has_bias = Bias;
 
  private:
-  using Form = detail::ConvForm<S, Wino, Algo, K, P>;
+  /// Auto's least tile count for the Winograd form: 64. Below it the
+  /// transposed kernel, read with a stride, makes the form slower (the
+  /// decoder's 4x4x128 -> 64 stage at batch 1: 689 us against 137, Zen 3).
+  static constexpr int kWinogradMinTiles = 64;
+  using Form = detail::ConvForm<S, Wino, Algo, K, P, kWinogradMinTiles>;
 
  public:
   /// Whether a batch of B runs in the Winograd form.

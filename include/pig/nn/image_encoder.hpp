@@ -189,8 +189,28 @@ struct ImageEncoder {
 
   /// e = encoder(img). img: (Size*Size*Cin x B) in [0, 1]; e: (out_size x B), overwritten.
   template <class X, class E, int B>
-  static void forward(const Params& p, const Eigen::MatrixBase<X>& img, const Eigen::MatrixBase<E>& e_,
+  static void forward(const Params& p, const Eigen::MatrixBase<X>& img, const Eigen::MatrixBase<E>& e,
                       Workspace<B>& ws) {
+    prepare(p, ws);
+    forward_prepared(p, img, e, ws);
+  }
+
+  /// Packs every stage's kernel into ws (Conv2D::prepare_forward), the part of
+  /// forward that depends on the parameters alone.
+  template <int B>
+  static void prepare(const Params& p, Workspace<B>& ws) {
+    detail::static_for<0, num_stages>([&](auto i_) {
+      constexpr int I = decltype(i_)::value;
+      Stage<I>::Conv::prepare_forward(p.template stage<I>().conv, ws.template stage<I>().conv);
+    });
+  }
+
+  /// forward after prepare with the same parameters and ws: a caller whose
+  /// parameters stay fixed over many calls (the deployed controller) prepares
+  /// once. Reads only the norms of p; the kernels come from ws.
+  template <class X, class E, int B>
+  static void forward_prepared(const Params& p, const Eigen::MatrixBase<X>& img, const Eigen::MatrixBase<E>& e_,
+                               Workspace<B>& ws) {
     static_assert(X::RowsAtCompileTime == in_size && E::RowsAtCompileTime == out_size,
                   "ImageEncoder::forward: img must have Size*Size*Cin rows and e out_size rows.");
     static_assert(X::ColsAtCompileTime == B && E::ColsAtCompileTime == B,
@@ -203,7 +223,6 @@ struct ImageEncoder {
       constexpr int C = Conv::out_channels, P = Conv::P;
       auto& w = ws.template stage<I>();
       const auto& sp = p.template stage<I>();
-      Conv::prepare_forward(sp.conv, w.conv);
       detail::for_each_block<B, blk<B, I>>([&](auto n_, int b0) {
         constexpr int N = decltype(n_)::value;
         auto z = w.xhat.map().template middleCols<N>(b0);

@@ -62,13 +62,15 @@ struct WinogradK4S2 {
   static constexpr int m_per_image = 9 * Cf * T;
 
   /// ConvAlgo::Auto's choice for a call over B images: at least 8 image
-  /// channels and 64 output tiles. The kernel is transformed once per call, so
-  /// below 64 tiles (batch 1 with 16 or 4) im2col is faster (bench/README.md,
-  /// BM_Conv); with 3 image channels the point GEMMs are 12 deep and a
-  /// prototype on 64x64x3 -> 16 gained 0.8-1.4x forward, 1.1x backward: not
-  /// worth a second form of the encoder's first and the decoder's last stage.
-  template <int B>
-  static constexpr bool pays = applicable && C >= 8 && T * B >= 64;
+  /// channels and MinTiles output tiles over the call. The kernel is
+  /// transformed (and packed) once per call, so below some tile count the
+  /// direct im2col product is faster; where that is depends on the layer
+  /// (Conv2D and ConvTranspose2D pass their own, bench/README.md, BM_Conv).
+  /// With 3 image channels the point GEMMs are 12 deep and a prototype on
+  /// 64x64x3 -> 16 gained 0.8-1.4x forward, 1.1x backward: not worth a second
+  /// form of the encoder's first and the decoder's last stage.
+  template <int B, int MinTiles>
+  static constexpr bool pays = applicable && C >= 8 && T * B >= MinTiles;
 
   /// The scratch of one block of Nb images: U and dU, V, M.
   template <int Nb>
@@ -226,6 +228,27 @@ struct WinogradK4S2 {
       gemm(Eigen::Map<Eigen::Matrix<S, Cf, T * N>>(M + xi * std::ptrdiff_t(Cf) * T * N),
            CUBlock(U + xi * std::ptrdiff_t(Cf) * C4),
            Eigen::Map<const Eigen::Matrix<S, C4, T * N>>(V + xi * std::ptrdiff_t(C4) * T * N));
+  }
+  /// The forward's 9 point kernels U_xi packed for products with T Nb tile
+  /// columns (pig::PackedLhs), once per call rather than once per block.
+  template <int Nb>
+  using PackedU = PackedLhs<S, Cf, C4, T * Nb>;
+  template <int Nb>
+  static constexpr int packed_kernel_size = 9 * PackedU<Nb>::size;
+  /// Up (packed_kernel_size<Nb>) = U packed point by point.
+  template <int Nb>
+  static void pack_kernel(const S* U, S* Up) {
+    for (int xi = 0; xi < 9; ++xi)
+      PackedU<Nb>::pack(CUBlock(U + xi * std::ptrdiff_t(Cf) * C4), Up + xi * std::ptrdiff_t(PackedU<Nb>::size));
+  }
+  /// multiply() from pack_kernel<Nb>'s Up, for a block of N <= Nb images:
+  /// the same floats as multiply() when N == Nb.
+  template <int Nb, int N>
+  static void multiply_packed(const S* Up, const S* V, S* M) {
+    for (int xi = 0; xi < 9; ++xi)
+      PackedU<Nb>::product(Eigen::Map<Eigen::Matrix<S, Cf, T * N>>(M + xi * std::ptrdiff_t(Cf) * T * N),
+                           Up + xi * std::ptrdiff_t(PackedU<Nb>::size),
+                           Eigen::Map<const Eigen::Matrix<S, C4, T * N>>(V + xi * std::ptrdiff_t(C4) * T * N));
   }
   /// input adjoint: dV_xi = U_xi^T dM_xi.
   template <int N>

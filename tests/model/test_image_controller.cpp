@@ -1,0 +1,91 @@
+// SPDX-License-Identifier: MIT
+// The deployed controller on camera frames: it packs the image encoder's
+// kernels once per load (Policy::freeze_encoder) instead of once per step, and
+// must still give the actions of the training-time policy, which packs them on
+// every call; an edit through params() must reach the next step.
+
+#include <doctest/doctest.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "alloc_counter.hpp"
+#include "pig/agent/policy.hpp"
+#include "pig/deploy/controller.hpp"
+#include "pig/model/image_codec.hpp"
+#include "pig/model/world_model.hpp"
+
+namespace test_image_controller {
+
+namespace {
+using Cfg = pig::model::Tiny;
+using WM = pig::model::WorldModel<Cfg, pig::model::ImageCodec>;
+using Ctl = pig::deploy::Controller<Cfg, pig::model::ImageCodec>;
+using Pol = pig::agent::Policy<WM, Ctl::Actor, 1>;
+constexpr int kFrame = WM::Obs;
+
+/// A frame that changes with t: a moving gradient plus a pseudo-random texture.
+void frame_at(int t, std::uint8_t* f) {
+  for (int i = 0; i < kFrame; ++i) f[i] = static_cast<std::uint8_t>((i * 13 + t * 29 + (i * i) % 17) % 256);
+}
+}  // namespace
+
+TEST_CASE("image controller: packed-once kernels give the training-time policy's actions, params() edits count") {
+  static_assert(pig::PackedLhs<float, 4, 48, 64>::blocked && pig::PackedLhs<float, 8, 64, 16>::blocked,
+                "Tiny's two encoder stages must run on packed kernels at batch 1 for this test to mean anything");
+  const std::string path = std::string(PIG_TEST_DATA_DIR) + "/image_policy.bin";
+  pig::Bound<WM::Params> wm;
+  pig::Bound<Ctl::Actor::Params> actor;
+  pig::Rng rng(31);
+  WM::init(wm.set, rng);
+  Ctl::Actor::init(actor.set, rng, 1.0);
+  // Away from the init's zero output layers and unit norms, so every part moves the action.
+  for (std::size_t i = 0; i < wm.buffer.size(); ++i) wm.buffer.data()[i] += float(0.05 * rng.normal());
+  for (std::size_t i = 0; i < actor.buffer.size(); ++i) actor.buffer.data()[i] += float(0.05 * rng.normal());
+  Ctl::save(path, wm.set.codec.enc, wm.set.rssm, actor.set);
+
+  for (bool sample : {false, true}) {
+    CAPTURE(sample);
+    Ctl ctl(path, {sample, 9});
+    Pol pol;
+    pig::Rng r(9);
+    std::vector<std::uint8_t> frame(kFrame);
+    std::size_t allocs = 0;
+    for (int t = 0; t < 12; ++t) {
+      CAPTURE(t);
+      frame_at(t, frame.data());
+      WM::Codec::load_frames(frame.data(), pol.work().obs);
+      const bool first[1] = {t == 0};
+      float a[WM::A];
+      pol.act(wm.set, actor.set, first, r, sample, a);
+      pig::test::AllocScope scope;
+      const float* c = ctl.step(frame.data());
+      if (t > 0) allocs += scope.count();
+      for (int i = 0; i < WM::A; ++i) REQUIRE(c[i] == a[i]);
+      REQUIRE(ctl.state().embed.map() == pol.work().embed.map());
+    }
+    CHECK(allocs == 0);
+
+    // An edit of the first kernel through params(): the next step packs again.
+    // The policy reads the edited kernel directly, so a stale packed copy in
+    // the controller would show as a different embedding.
+    float& w3 = wm.set.codec.enc.stage<0>().conv.w.data[3];
+    const float kept = w3;
+    ctl.params().enc.stage<0>().conv.w.data[3] = kept + 0.25f;
+    w3 = kept + 0.25f;
+    frame_at(12, frame.data());
+    WM::Codec::load_frames(frame.data(), pol.work().obs);
+    const bool first[1] = {false};
+    float a[WM::A];
+    pol.act(wm.set, actor.set, first, r, sample, a);
+    const float* c = ctl.step(frame.data());
+    for (int i = 0; i < WM::A; ++i) CHECK(c[i] == a[i]);
+    CHECK(ctl.state().embed.map() == pol.work().embed.map());
+    w3 = kept;  // exactly: the next pass loads the file's kernel again
+  }
+  std::remove(path.c_str());
+}
+
+}  // namespace test_image_controller
