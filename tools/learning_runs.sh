@@ -49,13 +49,29 @@ pixels() {  # name method seed: the pixel runs' one budget and mu_0, so that run
 # budget, so a run's first 20k or 40k steps are what a run with that budget would have done.
 common_budgets=(20000 40000)
 
+last_eval() {  # file: the env steps of its last evaluation, 0 when it has none (or no file)
+  local n
+  n=$(grep -o '"kind": "eval", "env_steps": [0-9]*' "$1" 2>/dev/null | tail -1 | grep -o '[0-9]*$') || true
+  echo "${n:-0}"
+}
+
 collect_pixels() {  # the metrics and config of every pixel run under runs/, finished or not,
   # into docs/results/<run>.metrics.jsonl, .config.json and, where a build that writes it
   # began or resumed the run, .segments.jsonl (the checkpoint and replay, hundreds of MB,
   # stay behind)
-  local dir
+  local dir have had
   for dir in runs/{pig,sd}-pixels-s{0,1,2}; do
     [ -f "$dir/metrics.jsonl" ] || continue
+    # A run started again from the beginning (its directory lost, or a seed redone on
+    # another build) must not replace committed metrics that reach further until it
+    # has passed them: its shorter file would drop evaluations from the tables.
+    have=$(last_eval "$dir/metrics.jsonl")
+    had=$(last_eval "docs/results/${dir#runs/}.metrics.jsonl")
+    if [ "$have" -lt "$had" ]; then
+      echo "$0: keeping docs/results/${dir#runs/}.metrics.jsonl (evaluated to $had env steps);" \
+        "$dir has evaluated only to $have" >&2
+      continue
+    fi
     cp "$dir/metrics.jsonl" "docs/results/${dir#runs/}.metrics.jsonl"
     cp "$dir/config.json" "docs/results/${dir#runs/}.config.json"
     if [ -f "$dir/segments.jsonl" ]; then cp "$dir/segments.jsonl" "docs/results/${dir#runs/}.segments.jsonl"; fi

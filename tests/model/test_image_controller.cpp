@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -86,6 +87,48 @@ TEST_CASE("image controller: packed-once kernels give the training-time policy's
     w3 = kept;  // exactly: the next pass loads the file's kernel again
   }
   std::remove(path.c_str());
+}
+
+namespace {
+struct StepPair {
+  using Scalar = float;
+  WM::R::ImgCache<1> full, deter;
+  pig::Tensor<float, WM::D, 1> h;
+  pig::Tensor<float, WM::SK, 1> z;
+  pig::Tensor<float, WM::A, 1> a;
+  template <class F>
+  void each(F&& f) {
+    f("full", full);
+    f("deter", deter);
+    f("h", h);
+    f("z", z);
+    f("a", a);
+  }
+};
+}  // namespace
+
+TEST_CASE("rssm: the acting policy's deter_step gives img_step's h' and leaves the prior alone") {
+  pig::Bound<WM::Params> wm;
+  pig::Rng rng(8);
+  WM::init(wm.set, rng);
+  for (std::size_t i = 0; i < wm.buffer.size(); ++i) wm.buffer.data()[i] += float(0.05 * rng.normal());
+  pig::Bound<StepPair> sp;
+  auto& s = sp.set;
+  for (int i = 0; i < s.h.size; ++i) s.h.data[i] = float(rng.uniform(-1, 1));
+  for (int i = 0; i < s.z.size; ++i) s.z.data[i] = i % Cfg::classes == 3 ? 1.0f : 0.0f;  // one-hot per group
+  for (int i = 0; i < s.a.size; ++i) s.a.data[i] = float(rng.uniform(-1, 1));
+  s.deter.prior.map().setConstant(std::numeric_limits<float>::quiet_NaN());
+  WM::R::img_step(wm.set.rssm, s.h.map(), s.z.map(), s.a.map(), s.full);
+  WM::R::deter_step(wm.set.rssm, s.h.map(), s.z.map(), s.a.map(), s.deter);
+  CHECK(s.deter.h.map() == s.full.h.map());
+  CHECK(s.full.prior.map().allFinite());
+  CHECK(s.deter.prior.map().array().isNaN().all());
+  // h' depends on every input (a step that dropped one would still agree above
+  // only by accident of a zero weight).
+  const auto h1 = s.full.h.map().eval();
+  s.a.data[0] += 0.5f;
+  WM::R::deter_step(wm.set.rssm, s.h.map(), s.z.map(), s.a.map(), s.deter);
+  CHECK((s.deter.h.map() - h1).cwiseAbs().maxCoeff() > 1e-6f);
 }
 
 }  // namespace test_image_controller

@@ -6,7 +6,8 @@
 ///
 ///     if is_first: (h, z) = initial state, a_prev = 0
 ///     e  = Enc(o)
-///     h' = img_step(h, z, a_prev);  z' ~ posterior(h', e)   (the naive posterior)
+///     h' = img_step(h, z, a_prev);  z' ~ posterior(h', e)   (the naive posterior;
+///                                                          no prior logits)
 ///     a  ~ π(·|[h'; z'])   (sampled, as SafeDreamer does in training and eval;
 ///                           mode() for a deterministic controller)
 ///     a_env = clip(a, −1, 1);  a_prev ← a_env
@@ -34,8 +35,10 @@ namespace detail {
 
 /// The first half of a control step, shared by Policy and ExplorePolicy
 /// (agent/scaffolder.hpp): the learned initial state for the columns that
-/// start an episode (a_prev = 0), then h' = img_step(h, z, a_prev) into w.img.
-/// It needs no observation and draws nothing from the RNG.
+/// start an episode (a_prev = 0), then h' = img_step(h, z, a_prev) into w.img
+/// (its deterministic part, Rssm::deter_step: z' comes from the posterior, so
+/// the prior logits are not computed). It needs no observation and draws
+/// nothing from the RNG.
 template <class R, class Work>
 void prior_step(const typename R::Params& rssm, const bool* is_first, Work& w) {
   constexpr int W = std::remove_reference_t<decltype(w.h)>::cols;
@@ -50,7 +53,7 @@ void prior_step(const typename R::Params& rssm, const bool* is_first, Work& w) {
         w.a_prev.map().col(c).setZero();
       }
   }
-  R::img_step(rssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
+  R::deter_step(rssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
 }
 
 /// The second half of a control step, shared by Policy and ExplorePolicy

@@ -216,6 +216,22 @@ struct Rssm {
     Stats::forward(p.img_stats, c.y.map(), c.prior.map());
   }
 
+  /// img_step's deterministic part alone: c.h = h' = GRU(h, ImgIn([z; a])),
+  /// leaving c.y and c.prior as they were. An acting policy takes z' from the
+  /// posterior, so the prior logits (deter -> units -> stoch*classes, about
+  /// 0.13 M weights read per step at Small) would be computed for nothing.
+  template <class HP, class ZP, class AP, int B>
+  static void deter_step(const Params& p, const Eigen::MatrixBase<HP>& h_prev, const Eigen::MatrixBase<ZP>& z_prev,
+                         const Eigen::MatrixBase<AP>& a_prev, ImgCache<B>& c) {
+    static_assert(HP::RowsAtCompileTime == D && ZP::RowsAtCompileTime == SK && AP::RowsAtCompileTime == A,
+                  "Rssm::deter_step: h, z and a must have deter, stoch*classes and action rows.");
+    auto zin = c.zin.map();
+    zin.template topRows<SK>() = z_prev;
+    zin.template bottomRows<A>() = a_prev;
+    ImgIn::forward(p.img_in, c.zin.map(), c.x.map(), c.in_c);
+    Cell::forward(p.gru, h_prev, c.x.map(), c.h.map(), c.gru_c);
+  }
+
   /// Backward of img_step. dh: dL/dh' from every consumer other than this
   /// step's prior (heads, posterior, the next step); dprior: dL/d(prior logits).
   /// Accumulates dh_prev, dz_prev, da_prev (each may be nn::skip) and g.
