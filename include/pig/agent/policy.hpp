@@ -159,10 +159,7 @@ class Policy {
   /// posterior on h', the actor. Each prepare() serves one act_prepared().
   void act_prepared(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
                     const typename Actor::Params& actor, Rng& rng, bool sample, float* actions) {
-    Work& w = work_->set;
-    PIG_CHECK(all_finite(w.obs.map()), "Policy::act: the observation holds NaN or Inf");
-    Codec::encode_enc(enc, w.obs.map(), w.embed.map(), w.enc);
-    finish_act(rssm, actor, rng, sample, actions);
+    act_after_prior<false>(enc, rssm, actor, rng, sample, actions);
   }
 
   /// Packs the encoder's kernels into the workspace for act_frozen. Call again
@@ -174,10 +171,7 @@ class Policy {
   /// per-call packing, for a policy whose parameters are fixed.
   void act_frozen(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
                   const typename Actor::Params& actor, Rng& rng, bool sample, float* actions) {
-    Work& w = work_->set;
-    PIG_CHECK(all_finite(w.obs.map()), "Policy::act: the observation holds NaN or Inf");
-    Codec::encode_enc_prepared(enc, w.obs.map(), w.embed.map(), w.enc);
-    finish_act(rssm, actor, rng, sample, actions);
+    act_after_prior<true>(enc, rssm, actor, rng, sample, actions);
   }
 
   /// The recurrent state (for inspection and checkpoints of a running controller).
@@ -185,9 +179,17 @@ class Policy {
   Work& work() { return work_->set; }
 
  private:
-  void finish_act(const typename R::Params& rssm, const typename Actor::Params& actor, Rng& rng, bool sample,
-                  float* actions) {
+  /// Encoder (its kernels packed now, or by the last freeze_encoder when
+  /// Frozen), posterior on h', actor.
+  template <bool Frozen>
+  void act_after_prior(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
+                       const typename Actor::Params& actor, Rng& rng, bool sample, float* actions) {
     Work& w = work_->set;
+    PIG_CHECK(all_finite(w.obs.map()), "Policy::act: the observation holds NaN or Inf");
+    if constexpr (Frozen)
+      Codec::encode_enc_prepared(enc, w.obs.map(), w.embed.map(), w.enc);
+    else
+      Codec::encode_enc(enc, w.obs.map(), w.embed.map(), w.enc);
     R::posterior(rssm, w.img.h.map(), w.embed.map(), w.post);
     detail::act_from_posterior<typename R::Dist, Actor, Normal>(actor, w, rng, sample);
     for (int i = 0; i < A * W; ++i) actions[i] = static_cast<float>(w.a_prev.data[i]);

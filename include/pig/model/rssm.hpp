@@ -207,19 +207,16 @@ struct Rssm {
                        const Eigen::MatrixBase<AP>& a_prev, ImgCache<B>& c) {
     static_assert(HP::RowsAtCompileTime == D && ZP::RowsAtCompileTime == SK && AP::RowsAtCompileTime == A,
                   "Rssm::img_step: h, z and a must have deter, stoch*classes and action rows.");
-    auto zin = c.zin.map();
-    zin.template topRows<SK>() = z_prev;
-    zin.template bottomRows<A>() = a_prev;
-    ImgIn::forward(p.img_in, c.zin.map(), c.x.map(), c.in_c);
-    Cell::forward(p.gru, h_prev, c.x.map(), c.h.map(), c.gru_c);
+    deter_step(p, h_prev, z_prev, a_prev, c);
     ImgOut::forward(p.img_out, c.h.map(), c.y.map(), c.out_c);
     Stats::forward(p.img_stats, c.y.map(), c.prior.map());
   }
 
-  /// img_step's deterministic part alone: c.h = h' = GRU(h, ImgIn([z; a])),
-  /// leaving c.y and c.prior as they were. An acting policy takes z' from the
-  /// posterior, so the prior logits (deter -> units -> stoch*classes, about
-  /// 0.13 M weights read per step at Small) would be computed for nothing.
+  /// img_step's deterministic part alone (img_step runs it, then the prior
+  /// head): c.h = h' = GRU(h, ImgIn([z; a])), leaving c.y and c.prior as they
+  /// were. An acting policy takes z' from the posterior, so the prior logits
+  /// (deter -> units -> stoch*classes, about 0.13 M weights read per step at
+  /// Small) would be computed for nothing.
   template <class HP, class ZP, class AP, int B>
   static void deter_step(const Params& p, const Eigen::MatrixBase<HP>& h_prev, const Eigen::MatrixBase<ZP>& z_prev,
                          const Eigen::MatrixBase<AP>& a_prev, ImgCache<B>& c) {
