@@ -188,6 +188,17 @@ class ScratchBlocking : public Eigen::internal::level3_blocking<S, S> {
   }
 };
 
+/// C = beta * C ahead of a kernel that accumulates into C; beta == 0 clears
+/// C (NaNs included) instead of multiplying it.
+template <class DC>
+void scale_for_accumulate(DC& C, typename DC::Scalar beta) {
+  using S = typename DC::Scalar;
+  if (beta == S(0))
+    C.setZero();
+  else if (beta != S(1))
+    C *= beta;
+}
+
 /// Below this many multiply-adds a coefficient-based (lazy) product beats
 /// packing; Eigen uses a similar cut-off (EIGEN_GEMM_TO_COEFFBASED_THRESHOLD).
 inline constexpr long kLazyProductMacs = 20 * 20 * 20;
@@ -235,10 +246,7 @@ void gemm(const Eigen::MatrixBase<DC>& C_, const Eigen::MatrixBase<DA>& A, const
                       static_cast<int>(Eigen::internal::traits<DB>::Flags & Eigen::DirectAccessBit) != 0,
                   "gemm: A and B must be maps, blocks or transposes with direct memory access.");
     eigen_assert(A.innerStride() == 1 && B.innerStride() == 1 && C.innerStride() == 1);
-    if (beta == S(0))
-      C.setZero();
-    else if (beta != S(1))
-      C *= beta;
+    detail::scale_for_accumulate(C, beta);
     constexpr int LhsOrder = DA::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
     constexpr int RhsOrder = DB::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
     detail::ScratchBlocking<S> blocking(M, N, K);
@@ -284,12 +292,25 @@ struct PackedLhs {
   /// The kernel reads packed A with aligned loads, so every block starts aligned.
   static constexpr Eigen::Index kAlign = static_cast<Eigen::Index>(kTensorAlignBytes / sizeof(S));
   static constexpr Eigen::Index aligned(Eigen::Index n) { return (n + kAlign - 1) / kAlign * kAlign; }
+  /// Calls f(i2, k2, rows, depth, offset) for every (row block, depth block)
+  /// in gemm()'s loop order, offset being where that block starts in the
+  /// packed form; returns the packed form's length. pack() and product()
+  /// both walk A through it, so they agree on every offset.
+  template <class F>
+  static constexpr Eigen::Index each_block(F&& f) {
+    Eigen::Index offset = 0;
+    for (Eigen::Index i2 = 0; i2 < M; i2 += kBlocks.mc) {
+      const Eigen::Index amc = std::min<Eigen::Index>(i2 + kBlocks.mc, M) - i2;
+      for (Eigen::Index k2 = 0; k2 < K; k2 += kBlocks.kc) {
+        const Eigen::Index akc = std::min<Eigen::Index>(k2 + kBlocks.kc, K) - k2;
+        f(i2, k2, amc, akc, offset);
+        offset += aligned(amc * akc);
+      }
+    }
+    return offset;
+  }
   static constexpr Eigen::Index packed_size() {
-    Eigen::Index total = 0;
-    for (Eigen::Index i2 = 0; i2 < M; i2 += kBlocks.mc)
-      for (Eigen::Index k2 = 0; k2 < K; k2 += kBlocks.kc)
-        total += aligned((std::min<Eigen::Index>(i2 + kBlocks.mc, M) - i2) * (std::min<Eigen::Index>(k2 + kBlocks.kc, K) - k2));
-    return total;
+    return each_block([](Eigen::Index, Eigen::Index, Eigen::Index, Eigen::Index, Eigen::Index) {});
   }
 
  public:
@@ -317,17 +338,10 @@ struct PackedLhs {
                                      typename Traits::LhsPacket4Packing, Order>
           pack_lhs;
       const Mapper lhs(A.derived().data(), A.outerStride());
-      constexpr Eigen::Index kc = kBlocks.kc, mc = kBlocks.mc;
       eigen_assert(reinterpret_cast<std::uintptr_t>(dst) % kTensorAlignBytes == 0);
-      S* at = dst;
-      for (Eigen::Index i2 = 0; i2 < M; i2 += mc) {
-        const Eigen::Index amc = std::min<Eigen::Index>(i2 + mc, M) - i2;
-        for (Eigen::Index k2 = 0; k2 < K; k2 += kc) {
-          const Eigen::Index akc = std::min<Eigen::Index>(k2 + kc, K) - k2;
-          pack_lhs(at, lhs.getSubMapper(i2, k2), akc, amc);
-          at += aligned(amc * akc);
-        }
-      }
+      each_block([&](Eigen::Index i2, Eigen::Index k2, Eigen::Index amc, Eigen::Index akc, Eigen::Index offset) {
+        pack_lhs(dst + offset, lhs.getSubMapper(i2, k2), akc, amc);
+      });
     }
   }
 
@@ -348,10 +362,7 @@ struct PackedLhs {
       static_assert(static_cast<int>(Eigen::internal::traits<DB>::Flags & Eigen::DirectAccessBit) != 0,
                     "PackedLhs::product: B must be a map, block or transpose with direct memory access.");
       eigen_assert(B.innerStride() == 1 && C.innerStride() == 1);
-      if (beta == S(0))
-        C.setZero();
-      else if (beta != S(1))
-        C *= beta;
+      detail::scale_for_accumulate(C, beta);
       constexpr int RhsOrder = DB::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
       using RhsMapper = Eigen::internal::const_blas_data_mapper<S, Eigen::Index, RhsOrder>;
       using ResMapper = Eigen::internal::blas_data_mapper<S, Eigen::Index, Eigen::ColMajor, Eigen::Unaligned, 1>;
@@ -359,25 +370,18 @@ struct PackedLhs {
       Eigen::internal::gebp_kernel<S, S, Eigen::Index, ResMapper, Traits::mr, Traits::nr, false, false> gebp;
       const RhsMapper rhs(B.derived().data(), B.outerStride());
       const ResMapper res(C.data(), C.outerStride());
-      constexpr Eigen::Index kc = kBlocks.kc, mc = kBlocks.mc;
       const Eigen::Index nc = std::min<Eigen::Index>(kBlocks.nc, Nc);
       S* blockB = detail::GemmScratch<S>::get().b();
       // The loop of Eigen's general_matrix_matrix_product::run (sequential
       // path), with A's panels read from `packed` instead of packed here.
-      const bool pack_rhs_once = mc != M && kc == K && nc == Nc;
-      const S* at = packed;
-      for (Eigen::Index i2 = 0; i2 < M; i2 += mc) {
-        const Eigen::Index amc = std::min<Eigen::Index>(i2 + mc, M) - i2;
-        for (Eigen::Index k2 = 0; k2 < K; k2 += kc) {
-          const Eigen::Index akc = std::min<Eigen::Index>(k2 + kc, K) - k2;
-          for (Eigen::Index j2 = 0; j2 < Nc; j2 += nc) {
-            const Eigen::Index anc = std::min<Eigen::Index>(j2 + nc, Nc) - j2;
-            if (!pack_rhs_once || i2 == 0) pack_rhs(blockB, rhs.getSubMapper(k2, j2), akc, anc);
-            gebp(res.getSubMapper(i2, j2), at, blockB, amc, akc, anc, alpha);
-          }
-          at += aligned(amc * akc);
+      const bool pack_rhs_once = kBlocks.mc != M && kBlocks.kc == K && nc == Nc;
+      each_block([&](Eigen::Index i2, Eigen::Index k2, Eigen::Index amc, Eigen::Index akc, Eigen::Index offset) {
+        for (Eigen::Index j2 = 0; j2 < Nc; j2 += nc) {
+          const Eigen::Index anc = std::min<Eigen::Index>(j2 + nc, Nc) - j2;
+          if (!pack_rhs_once || i2 == 0) pack_rhs(blockB, rhs.getSubMapper(k2, j2), akc, anc);
+          gebp(res.getSubMapper(i2, j2), packed + offset, blockB, amc, akc, anc, alpha);
         }
-      }
+      });
     }
   }
 };

@@ -49,15 +49,14 @@ S softplus(S x) {
 /// coefficient (it may stop at the first bad one), about 3 cycles each: 9 us of
 /// a 240 us batch-1 control step for a 64x64x3 frame. x * 0 is 0 for every
 /// finite x and NaN for NaN and +-Inf, and a sum of zeros never overflows, so
-/// the sum below is NaN exactly when some coefficient is not finite; it is a
-/// plain reduction, which Eigen vectorises. (IEEE semantics: the library is
+/// the sum below is NaN exactly when some coefficient is not finite (and 0 for
+/// no coefficient at all); it is a plain reduction, which Eigen vectorises. (IEEE semantics: the library is
 /// never built with -ffast-math, under which this test, like any NaN test,
 /// would be folded away.)
 template <class Derived>
 bool all_finite(const Eigen::DenseBase<Derived>& m) {
   using S = typename Derived::Scalar;
   if constexpr (std::is_floating_point_v<S>) {
-    if (m.size() == 0) return true;
     const S probe = (m.derived().array() * S(0)).sum();
     return probe == S(0);
   } else {

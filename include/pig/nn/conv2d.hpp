@@ -296,14 +296,17 @@ struct Conv2D {
   };
   struct Grads : Params {};
 
-  /// The forward's kernel packed for its block product (pig::PackedLhs): W
-  /// (Cout x K) for P Nb patch columns, or the 9 Winograd point kernels.
+  /// The im2col form's kernel W (Cout x K) packed for the block product over
+  /// P Nb patch columns (pig::PackedLhs).
+  template <int B>
+  using KernelPack = PackedLhs<S, Cout, K, P * block<B>>;
+  /// The forward's packed kernel: KernelPack, or the 9 Winograd point kernels.
   template <int B>
   static constexpr int packed_kernel_size() {
     if constexpr (winograd<B>)
       return Wino::template packed_kernel_size<block<B>>;
     else
-      return PackedLhs<S, Cout, K, P * block<B>>::size;
+      return KernelPack<B>::size;
   }
 
   /// Forward's scratch for one batch block, and the kernel packed by
@@ -344,7 +347,7 @@ struct Conv2D {
       Wino::transform_kernel(p.w.map(), c.u.data);
       Wino::template pack_kernel<block<CB>>(c.u.data, c.kp.data);
     } else {
-      PackedLhs<S, Cout, K, P * block<CB>>::pack(p.w.map(), c.kp.data);
+      KernelPack<CB>::pack(p.w.map(), c.kp.data);
     }
   }
 
@@ -367,8 +370,7 @@ struct Conv2D {
         Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> col(c.col.data);
         gather<N>(x.template middleCols<N>(b0), col);
         //   Y_blk (cout x P N) = W (cout x K) * col (K x P N)
-        PackedLhs<S, Cout, K, P * block<CB>>::product(detail::view_as_mut<Cout, P * N>(out(y).template middleCols<N>(b0)),
-                                                       c.kp.data, col);
+        KernelPack<CB>::product(detail::view_as_mut<Cout, P * N>(out(y).template middleCols<N>(b0)), c.kp.data, col);
       }
     });
   }
