@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// Dense-family layers, forward + backward per iteration, at the Small preset's
+// Dense-family layers (forward + backward per iteration) and the image norm, at the Small preset's
 // sizes (deter 256, GRU input 256, 256-wide layers) and batch 1, 64, 1024.
 // FLOPS counts the GEMM multiply-adds (2 per MAC) plus a rough elementwise
 // count; compare with BM_GemmPeak. allocs must read 0.
@@ -12,6 +12,7 @@
 #include "pig/core/gemm.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"
+#include "pig/nn/channel_norm.hpp"
 #include "pig/nn/dense.hpp"
 #include "pig/nn/gru.hpp"
 #include "pig/nn/layer_norm.hpp"
@@ -137,5 +138,42 @@ void BM_GruStepFwdBwd(benchmark::State& state) {
 BENCHMARK_TEMPLATE(BM_GruStepFwdBwd, 1);
 BENCHMARK_TEMPLATE(BM_GruStepFwdBwd, 64);
 BENCHMARK_TEMPLATE(BM_GruStepFwdBwd, 1024)->Unit(benchmark::kMicrosecond);
+
+
+// The image encoder's norm + SiLU after each conv stage at batch 1 (Small: 16 x 32², 32 x 16²,
+// 64 x 8², 128 x 4² channels x pixels), forward only: what the deployed controller runs.
+// About 30 flops per entry (two means, normalise, affine, exp, divide).
+template <int C, int P>
+struct NormIO {
+  using Scalar = float;
+  pig::Tensor<float, C, P> z, xhat, y;
+  pig::Tensor<float, P, 1> rstd;
+  template <class F>
+  void each(F&& f) {
+    f("z", z);
+    f("xhat", xhat);
+    f("y", y);
+    f("rstd", rstd);
+  }
+};
+template <int C, int P>
+void BM_ChannelNorm(benchmark::State& state) {
+  using N = pig::nn::ChannelNorm<float, C, P, true>;
+  auto p = std::make_unique<pig::Bound<typename N::Params>>();
+  auto io = std::make_unique<pig::Bound<NormIO<C, P>>>();
+  pig::Rng rng(3);
+  fill(p->set.scale, rng);
+  fill(p->set.bias, rng);
+  fill(io->set.z, rng);
+  auto& s = io->set;
+  pig::bench::run(state, 30.0 * C * P, [&] {
+    N::forward_cols(p->set, s.z.map(), s.xhat.map(), s.rstd.map(), s.y.map());
+    benchmark::DoNotOptimize(s.y.data);
+  });
+}
+BENCHMARK_TEMPLATE(BM_ChannelNorm, 16, 1024)->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_ChannelNorm, 32, 256)->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_ChannelNorm, 64, 64)->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_ChannelNorm, 128, 16)->Unit(benchmark::kMicrosecond);
 
 }  // namespace

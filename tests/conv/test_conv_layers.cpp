@@ -238,6 +238,8 @@ TEST_CASE("channel_norm: forward matches a naive LayerNorm over channels (+ SiLU
   SUBCASE("LN + SiLU, 6 channels") { check_norm_forward<double, 6, 5, true, 3>(); }
   SUBCASE("LN only, 16 channels") { check_norm_forward<double, 16, 4, false, 1>(); }
   SUBCASE("float LN + SiLU, 128 channels") { check_norm_forward<float, 128, 16, true, 3>(); }
+  // 36 columns: two full blocks of forward_cols and a tail of 4.
+  SUBCASE("float LN + SiLU, 16 channels, blocks and a tail") { check_norm_forward<float, 16, 9, true, 4>(); }
 }
 
 TEST_CASE("conv2d: backward matches central differences (double)") {
@@ -308,6 +310,8 @@ TEST_CASE("channel_norm: backward matches central differences (double)") {
   };
   SUBCASE("LN + SiLU") { check_layer_gradients<pig::nn::ChannelNorm<double, 8, 5, true>, 3>(init, 15, 1e-5); }
   SUBCASE("LN only") { check_layer_gradients<pig::nn::ChannelNorm<double, 16, 3, false>, 1>(init, 16, 1e-5); }
+  // 18 columns: one full block of forward_cols and a tail of 2, whose cache backward reads.
+  SUBCASE("LN + SiLU, block and tail") { check_layer_gradients<pig::nn::ChannelNorm<double, 8, 9, true>, 2>(init, 17, 1e-5); }
 }
 
 }  // namespace test_conv_layers
