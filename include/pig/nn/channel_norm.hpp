@@ -164,12 +164,12 @@ struct ChannelNorm {
     const auto g = p.scale.map().array();
     const auto b = p.bias.map().array();
     // Two passes (mean, then centred second moment): no cancellation.
-    Stat mu, r;
+    Stat mu, var, r;
     for (int j = 0; j < NB; ++j) mu(j) = z.col(n0 + j).mean();
-    for (int j = 0; j < NB; ++j) r(j) = (z.col(n0 + j).array() - mu(j)).square().mean();
+    for (int j = 0; j < NB; ++j) var(j) = (z.col(n0 + j).array() - mu(j)).square().mean();
     // Scalar sqrt: Eigen's packet sqrt is an approximation under its default
     // EIGEN_FAST_MATH, and 1/sigma is kept exact (IEEE sqrt and division).
-    for (int j = 0; j < NB; ++j) r(j) = S(1) / std::sqrt(r(j) + S(eps));
+    for (int j = 0; j < NB; ++j) r(j) = S(1) / std::sqrt(var(j) + S(eps));
     rstd.template segment<NB>(n0) = r.matrix();
     for (int j = 0; j < NB; ++j) {
       const Col xh = (z.col(n0 + j).array() - mu(j)) * r(j);
