@@ -8,7 +8,7 @@
 #   bash tools/learning_runs.sh sd-pixels       SafeDreamer from pixels, mu_0 = 5e-8 (60k steps)
 #   bash tools/learning_runs.sh pig-vs-sd-pixels PIGDreamer and SafeDreamer from pixels, 3 seeds each (60k steps)
 #   bash tools/learning_runs.sh snapshot        copy the pixel runs' metrics so far into docs/results/ and plot
-#                                               them, also seed-averaged at their first 20k, 40k and 45k env steps
+#                                               them, also seed-averaged at their first 20k, 40k and 50k env steps
 #
 # Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
 # Runs resume where they stopped when started again (pig train --resume). A run pinned
@@ -41,14 +41,14 @@ pixels() {  # name method seed: the pixel runs' one budget and mu_0, so that run
   train "$1" "$2" pixels 60000 "$3" --penalty-init 5e-8
 }
 
-# Every pixel run is also compared at its first 20k, 40k and 45k env steps: runs/ has not outlived
+# Every pixel run is also compared at its first 20k, 40k and 50k env steps: runs/ has not outlived
 # a working session on the machines these runs had, and one session takes a run to 20k
 # (2-core Zen 3, both cores training, one run each; about 2.5 h) or past 40k (Zen 5, 2.4 h
 # for PIGDreamer), so the 60k budget is finished only by runs that had a machine long
 # enough. The trainer has no schedule tied to --steps and the replay never wraps at this
 # budget, so a run's first 20k or 40k steps are what a run with that budget would have done.
-# 45k: the Zen 5 runs were resumed past 40k in a later session, as far as all six could go.
-common_budgets=(20000 40000 45000)
+# 50k: the Zen 5 runs were resumed past 40k in a later session, as far as all six could go.
+common_budgets=(20000 40000 50000)
 
 last_eval() {  # file: the env steps of its last evaluation, 0 when it has none (or no file)
   local n
@@ -84,8 +84,8 @@ plot_pixels() {  # title: from the pixel runs' metrics committed in docs/results
   #   pig-vs-sd-pixels.png      one line per run, over its whole length;
   #   pig-vs-sd-pixels-20k.png  each method's seeds averaged (min-max band) up to 20k env steps,
   #                             with the numbers in pig-vs-sd-pixels-20k.md (mean and standard
-  #                             deviation across seeds at each evaluation); -40k and -45k the
-  #                             same to 40k and 45k.
+  #                             deviation across seeds at each evaluation); -40k and -50k the
+  #                             same to 40k and 50k.
   local tmp dirs=() per_seed=() per_method=() name seed run budget
   tmp=$(mktemp -d)
   for run in {pig,sd}-pixels-s{0,1,2}; do
