@@ -139,7 +139,6 @@ BENCHMARK_TEMPLATE(BM_GruStepFwdBwd, 1);
 BENCHMARK_TEMPLATE(BM_GruStepFwdBwd, 64);
 BENCHMARK_TEMPLATE(BM_GruStepFwdBwd, 1024)->Unit(benchmark::kMicrosecond);
 
-
 // The image encoder's norm + SiLU after each conv stage at batch 1 (Small: 16 x 32², 32 x 16²,
 // 64 x 8², 128 x 4² channels x pixels), forward only: what the deployed controller runs.
 // About 30 flops per entry (two means, normalise, affine, exp, divide).

@@ -50,9 +50,9 @@ S softplus(S x) {
 /// a 240 us batch-1 control step for a 64x64x3 frame. x * 0 is 0 for every
 /// finite x and NaN for NaN and +-Inf, and a sum of zeros never overflows, so
 /// the sum below is NaN exactly when some coefficient is not finite (and 0 for
-/// no coefficient at all); it is a plain reduction, which Eigen vectorises. (IEEE semantics: the library is
-/// never built with -ffast-math, under which this test, like any NaN test,
-/// would be folded away.)
+/// no coefficient at all); it is a plain reduction, which Eigen vectorises.
+/// (IEEE semantics: the library is never built with -ffast-math, under which
+/// this test, like any NaN test, would be folded away.)
 template <class Derived>
 bool all_finite(const Eigen::DenseBase<Derived>& m) {
   using S = typename Derived::Scalar;

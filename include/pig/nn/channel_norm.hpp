@@ -183,6 +183,20 @@ struct ChannelNorm {
     }
   }
 
+  /// dL/du of one column, u = scale * xhat + bias, from dL/dy: through SiLU
+  /// (u and sigmoid(u) recomputed), or dy itself without it.
+  template <class G, class B, class XH, class DY>
+  static Eigen::Array<S, C, 1> grad_u(const G& g, const B& b, const XH& xh, const DY& dy) {
+    using Col = Eigen::Array<S, C, 1>;
+    Col du = dy;
+    if constexpr (Silu) {
+      const Col u = xh * g + b;
+      const Col s = S(1) / (S(1) + (-u).exp());
+      du *= s * (S(1) + u * (S(1) - s));
+    }
+    return du;
+  }
+
   /// backward_cols on columns n0 .. n0 + NB - 1, in the same stages: the
   /// elementwise pass writes dxhat for the whole block, then its two channel
   /// means, then dz. dg and db add up column by column in order, as before.
@@ -197,12 +211,7 @@ struct ChannelNorm {
     Eigen::Array<S, C, NB> dxh;  // at most 16 KiB (C = 256 floats)
     for (int j = 0; j < NB; ++j) {
       const auto xh = xhat.col(n0 + j).array();
-      Col du = dy.col(n0 + j).array();
-      if constexpr (Silu) {
-        const Col u = xh * g + b;
-        const Col s = S(1) / (S(1) + (-u).exp());
-        du *= s * (S(1) + u * (S(1) - s));
-      }
+      const Col du = grad_u(g, b, xh, dy.col(n0 + j).array());
       if constexpr (WantG) {
         dg += du * xh;
         db += du;
@@ -232,12 +241,7 @@ struct ChannelNorm {
       using Col = Eigen::Array<S, C, 1>;
       for (int n = 0; n < N; ++n) {
         const Col xh = xhat.col(n).array();
-        Col du = dy.col(n).array();
-        if constexpr (Silu) {
-          const Col u = xh * g + b;
-          const Col s = S(1) / (S(1) + (-u).exp());
-          du *= s * (S(1) + u * (S(1) - s));
-        }
+        const Col du = grad_u(g, b, xh, dy.col(n).array());
         grads.scale.map().array() += du * xh;
         grads.bias.map().array() += du;
       }
