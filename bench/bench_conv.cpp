@@ -88,6 +88,8 @@ struct EncoderBench {
     for (int i = 0; i < emb.set.dx.size; ++i) emb.set.dx.data[i] = S(rng.uniform(-1, 1));
   }
   void forward() { Enc::forward(p.set, img.set.x.map(), emb.set.x.map(), ws.set); }
+  void prepare() { Enc::prepare(p.set, ws.set); }
+  void forward_prepared() { Enc::forward_prepared(p.set, img.set.x.map(), emb.set.x.map(), ws.set); }
   void backward() { Enc::backward(p.set, img.set.x.map(), ws.set, emb.set.dx.map(), g.set); }
 };
 
@@ -112,6 +114,15 @@ template <int B>
 void BM_EncoderForward(benchmark::State& state) {
   auto b = std::make_unique<EncoderBench<B>>();
   pig::bench::run(state, 2 * EncoderMacs().forward * B, [&] { b->forward(); });
+}
+
+/// The forward with the kernels packed once before the loop, as the acting
+/// path runs it (Policy::act_frozen, deploy::Controller).
+template <int B>
+void BM_EncoderForwardPacked(benchmark::State& state) {
+  auto b = std::make_unique<EncoderBench<B>>();
+  b->prepare();
+  pig::bench::run(state, 2 * EncoderMacs().forward * B, [&] { b->forward_prepared(); });
 }
 
 template <int B>
@@ -141,6 +152,7 @@ void BM_DecoderForwardBackward(benchmark::State& state) {
 }
 
 BENCHMARK(BM_EncoderForward<1>)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_EncoderForwardPacked<1>)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_EncoderForward<256>)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EncoderForwardBackward<1>)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_EncoderForwardBackward<64>)->Unit(benchmark::kMillisecond);

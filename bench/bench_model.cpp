@@ -7,8 +7,13 @@
 //   BM_ActorCriticTrain/Small        one ActorCritic::update (H = 15 imagination
 //                                    from 256 starts, actor, both critics) after
 //                                    one pixel world-model forward for the starts.
-//   BM_PolicyStep/Small[Lidar]       one batch-1 Policy::act (encoder, RSSM
-//                                    posterior, actor, sampled action).
+//   BM_PolicyStep/Small[Lidar]       one batch-1 control step as the agents run
+//                                    it between two updates (Policy::act_frozen:
+//                                    encoder with its kernels packed once per
+//                                    update, RSSM posterior, actor, sampled action).
+//   BM_PolicyFreeze/Small            that packing (Policy::freeze_encoder), once
+//                                    per update: 0.5 updates per env step at the
+//                                    default train ratio.
 //   BM_*/Paper                       the same three at the Paper preset (pixels;
 //                                    imagination from all B·T = 1024 starts).
 //
@@ -198,10 +203,11 @@ struct PolicyRig {
     Actor::init(actor.set, rng, 1.0);
     auto obs = policy.obs();
     for (int i = 0; i < obs.rows(); ++i) obs(i, 0) = static_cast<S>(rng.uniform(0, 1));
+    policy.freeze_encoder(wm.set);
   }
   void step() {
     const bool first = t++ % 1000 == 0;
-    policy.act(wm.set, actor.set, &first, rng, true, action);
+    policy.act_frozen(wm.set, actor.set, &first, rng, true, action);
     benchmark::DoNotOptimize(action);
   }
 };
@@ -217,6 +223,13 @@ void BM_PolicyStep_Small(benchmark::State& state) {
   policy_step<Cfg, PixelWM>(state, F::policy_flops(F::encoder_macs().total, F::embed_size()));
 }
 BENCHMARK(BM_PolicyStep_Small)->Name("BM_PolicyStep/Small")->Unit(benchmark::kMicrosecond);
+
+void BM_PolicyFreeze_Small(benchmark::State& state) {
+  static const auto rig = std::make_unique<PolicyRig<Cfg, PixelWM>>();
+  pig::bench::run(
+      state, 0, [&] { rig->policy.freeze_encoder(rig->wm.set); }, 10);
+}
+BENCHMARK(BM_PolicyFreeze_Small)->Name("BM_PolicyFreeze/Small")->Unit(benchmark::kMicrosecond);
 
 void BM_PolicyStep_SmallLidar(benchmark::State& state) {
   using F = Flops<Cfg>;

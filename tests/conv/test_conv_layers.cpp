@@ -177,12 +177,15 @@ TEST_CASE("conv2d: forward matches the naive SAME convolution") {
 
 TEST_CASE("conv2d: the Winograd form matches the naive SAME convolution") {
   // Which form Auto picks: Winograd for the Small encoder's inner stages at
-  // training batches, im2col for 3 input channels and for fewer than 16 tiles
-  // (64 for the transposed layers).
+  // training batches and at batch 1 (where the acting path keeps its kernels
+  // packed), im2col for 3 input channels and for fewer than 4 tiles (64 for
+  // the transposed layers).
   static_assert(pig::nn::Conv2D<float, 32, 32, 16, 32>::winograd<1024>, "Small stage 1 trains in Winograd form");
   static_assert(pig::nn::Conv2D<float, 8, 8, 64, 128>::winograd<1024>, "Small stage 3 trains in Winograd form");
   static_assert(!pig::nn::Conv2D<float, 64, 64, 3, 16>::winograd<1024>, "3 input channels stay on im2col");
-  static_assert(!pig::nn::Conv2D<float, 8, 8, 64, 128>::winograd<1>, "4 tiles at batch 1 stay on im2col");
+  static_assert(pig::nn::Conv2D<float, 8, 8, 64, 128>::winograd<1>, "4 tiles at batch 1 use Winograd");
+  static_assert(!pig::nn::Conv2D<float, 4, 4, 64, 128>::winograd<3>, "3 tiles over the call stay on im2col");
+  static_assert(pig::nn::Conv2D<float, 4, 4, 64, 128>::winograd<4>, "and 4 use Winograd");
   static_assert(pig::nn::Conv2D<float, 16, 16, 32, 64>::winograd<1>, "16 tiles at batch 1 use Winograd");
   static_assert(!pig::nn::ConvTranspose2D<float, 8, 8, 64, 32>::winograd<1>,
                 "a transposed layer with 16 tiles at batch 1 stays on im2col");

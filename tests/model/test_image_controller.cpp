@@ -2,21 +2,26 @@
 // The deployed controller on camera frames: it packs the image encoder's
 // kernels once per load (Policy::freeze_encoder) instead of once per step, and
 // must still give the actions of the training-time policy, which packs them on
-// every call; an edit through params() must reach the next step.
+// every call; an edit through params() must reach the next step. The agents
+// pack once per update: after train() their next step acts on the new kernels.
 
 #include <doctest/doctest.h>
 
 #include <cstdint>
 #include <cstdio>
 #include <limits>
+#include <memory>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "alloc_counter.hpp"
 #include "pig/agent/policy.hpp"
+#include "pig/agent/safe_dreamer.hpp"
 #include "pig/deploy/controller.hpp"
 #include "pig/model/image_codec.hpp"
 #include "pig/model/world_model.hpp"
+#include "pig/train/replay.hpp"
 
 namespace test_image_controller {
 
@@ -87,6 +92,52 @@ TEST_CASE("image controller: packed-once kernels give the training-time policy's
     w3 = kept;  // exactly: the next pass loads the file's kernel again
   }
   std::remove(path.c_str());
+}
+
+TEST_CASE("image agent: act packs the encoder once per update and acts on the current parameters") {
+  using Agent = pig::agent::SafeDreamer<Cfg, pig::model::ImageCodec>;
+  using Spec = pig::train::ReplaySpec<kFrame, 0, 0, Cfg::action>;
+  using Batch = pig::train::ReplayBatch<Spec, Agent::WM::B, Agent::WM::T>;
+  static_assert(std::is_same_v<Agent::Pol, pig::agent::Policy<WM, Agent::Actor, 1>>);
+  Agent agent({}, 21);
+  // References for the whole test: world_model() and policy() themselves drop
+  // the packed copy, so the updates below must be what makes the agent pack again.
+  auto& wm = agent.world_model();
+  const auto& agent_work = agent.policy().work();
+  auto batch = std::make_unique<Batch>();
+  pig::Rng rng(5);
+  std::vector<std::uint8_t> frame(kFrame);
+  std::vector<float> obs(kFrame);
+  for (int round = 0; round < 3; ++round) {
+    CAPTURE(round);
+    Agent::Pol pol;  // packs the current kernels on every call
+    pig::Rng unused(0);
+    for (int t = 0; t < 3; ++t) {
+      CAPTURE(t);
+      frame_at(10 * round + t, frame.data());
+      WM::Codec::load_frames(frame.data(), pol.work().obs);
+      for (int i = 0; i < kFrame; ++i) obs[static_cast<std::size_t>(i)] = pol.work().obs(i, 0);
+      float a[WM::A], b[WM::A];
+      agent.act(obs.data(), t == 0, false, a);
+      const bool first[1] = {t == 0};
+      pol.act(wm.set, agent.deployed_actor().set, first, unused, false, b);
+      for (int i = 0; i < WM::A; ++i) REQUIRE(a[i] == b[i]);
+    }
+    // The embedding of the last frame: a stale packed encoder would differ here
+    // even where the action's mode happened not to.
+    CHECK(agent_work.embed.map() == pol.work().embed.map());
+    // An update moves every encoder kernel; the next act() must see it.
+    const float before = wm.set.codec.enc.stage<0>().conv.w.data[5];
+    for (auto& v : batch->image) v = static_cast<std::uint8_t>(rng.below(256));
+    for (auto& v : batch->action) v = static_cast<float>(rng.uniform(-1, 1));
+    for (std::size_t j = 0; j < batch->reward.size(); ++j) {
+      batch->reward[j] = static_cast<float>(rng.uniform());
+      batch->cost[j] = static_cast<float>(rng.below(2));
+      batch->is_first[j] = j < std::size_t(Agent::WM::B);
+    }
+    agent.train(*batch);
+    REQUIRE(wm.set.codec.enc.stage<0>().conv.w.data[5] != before);
+  }
 }
 
 namespace {

@@ -139,6 +139,7 @@ class Distill {
   TrainMetrics train(const RB& batch) {
     TrainMetrics m;
     m.wm = wm_.step(batch, rng_, m.wm_grad_norm);
+    encoder_frozen_ = false;
     m.explore = teacher_->update(wm_.params().set, wm_.work(), rng_);
     auto& sw = swork_->set;
     Student::load(wm_.work(), teacher_->actor.set, sw);
@@ -156,11 +157,16 @@ class Distill {
     return m;
   }
 
-  /// The student (evaluation, deployment).
+  /// The student (evaluation, deployment). As Dreamer::act, the encoder's
+  /// kernels are packed once per change of the parameters, not once per step.
   void act(const S* obs, bool is_first, bool sample, float* action) {
     for (int i = 0; i < Pol::Obs; ++i) policy_.obs()(i, 0) = obs[i];
     const bool first[1] = {is_first};
-    policy_.act(wm_.params().set, student_.set, first, rng_, sample, action);
+    if (!encoder_frozen_) {
+      policy_.freeze_encoder(wm_.params().set);
+      encoder_frozen_ = true;
+    }
+    policy_.act_frozen(wm_.params().set, student_.set, first, rng_, sample, action);
   }
   /// Data collection: episodes alternate between teacher (first) and student.
   void act_collect(const S* obs, const float* priv, bool is_first, bool sample, float* action) {
@@ -172,9 +178,14 @@ class Distill {
   }
   bool exploring() const { return teacher_turn_ != 0; }
 
-  Pol& policy() { return policy_; }
+  /// The student's policy; a caller may overwrite its packed encoder, so the next act() packs again.
+  Pol& policy() {
+    encoder_frozen_ = false;
+    return policy_;
+  }
 
   void add_to(Checkpoint& ck) {
+    encoder_frozen_ = false;  // a load writes the parameters through these references
     wm_.add_to(ck);
     ck.add("student", student_).add("student_opt", student_opt_);
     teacher_->add_to(ck, "teacher_");
@@ -183,9 +194,16 @@ class Distill {
     ck.add("rng", rng_);
   }
   void sync_to_checkpoint() { teacher_->sync_to_checkpoint(); }
-  void sync_from_checkpoint() { teacher_->sync_from_checkpoint(); }
+  void sync_from_checkpoint() {
+    encoder_frozen_ = false;
+    teacher_->sync_from_checkpoint();
+  }
 
-  Bound<typename WM::Params>& world_model() { return wm_.params(); }
+  /// Writable, so the next act() packs the encoder again.
+  Bound<typename WM::Params>& world_model() {
+    encoder_frozen_ = false;
+    return wm_.params();
+  }
   const typename WM::Work& world_model_work() const { return wm_.work(); }
   Bound<typename Actor::Params>& deployed_actor() { return student_; }
   /// The teacher's actor-critic (the trainer logs its terms as the exploration actor's).
@@ -211,6 +229,7 @@ class Distill {
   Pol policy_;
   TeacherPol tpol_;
   std::int32_t teacher_turn_ = 0;
+  bool encoder_frozen_ = false;  // policy_ holds the kernels of wm_'s current encoder
 };
 
 }  // namespace pig::agent

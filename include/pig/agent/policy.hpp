@@ -166,12 +166,24 @@ class Policy {
   /// whenever enc changes: act_frozen reads the packed copy, not enc's kernels.
   void freeze_encoder(const typename Codec::Enc::Params& enc) { Codec::prepare_enc(enc, work_->set.enc); }
 
+  /// freeze_encoder for the encoder of a whole world model.
+  void freeze_encoder(const typename WM::Params& wm) { freeze_encoder(wm.codec.enc); }
+
   /// act_prepared with the encoder kernels packed by the last freeze_encoder
   /// (enc must be the parameters frozen then): the same actions without the
   /// per-call packing, for a policy whose parameters are fixed.
   void act_frozen(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
                   const typename Actor::Params& actor, Rng& rng, bool sample, float* actions) {
     act_after_prior<true>(enc, rssm, actor, rng, sample, actions);
+  }
+
+  /// act() with the encoder kernels packed by the last freeze_encoder(wm):
+  /// what the agents run between two updates, which change the parameters
+  /// and so refreeze (once per update instead of once per step).
+  void act_frozen(const typename WM::Params& wm, const typename Actor::Params& actor, const bool* is_first,
+                  Rng& rng, bool sample, float* actions) {
+    prepare(wm.rssm, is_first);
+    act_frozen(wm.codec.enc, wm.rssm, actor, rng, sample, actions);
   }
 
   /// The recurrent state (for inspection and checkpoints of a running controller).

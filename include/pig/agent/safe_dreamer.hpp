@@ -65,31 +65,53 @@ class Dreamer {
     // The actor-critic starts from the posteriors of the pre-update forward
     // (SafeDreamer passes the world model's `post` to the behaviour update).
     m.ac = ac_->update(wm_.params().set, wm_.work(), rng_);
+    encoder_frozen_ = false;
     return m;
   }
 
   /// One control step for one environment (see Policy::act); `obs` is the
-  /// preprocessed observation of Pol::Obs floats.
+  /// preprocessed observation of Pol::Obs floats. The encoder's kernels are
+  /// packed on the first step after the parameters may have changed (an
+  /// update, a checkpoint load, a mutable accessor), not on every step: the
+  /// same actions as Policy::act, the packing once per update instead of once
+  /// per step.
   void act(const S* obs, bool is_first, bool sample, float* action) {
     for (int i = 0; i < Pol::Obs; ++i) policy_.obs()(i, 0) = obs[i];
     const bool first[1] = {is_first};
-    policy_.act(wm_.params().set, ac_->actor.set, first, rng_, sample, action);
+    if (!encoder_frozen_) {
+      policy_.freeze_encoder(wm_.params().set);
+      encoder_frozen_ = true;
+    }
+    policy_.act_frozen(wm_.params().set, ac_->actor.set, first, rng_, sample, action);
   }
-  Pol& policy() { return policy_; }
+  /// The acting policy; its workspace holds the packed encoder, which a caller
+  /// may overwrite (Policy::act), so the next act() packs again.
+  Pol& policy() {
+    encoder_frozen_ = false;
+    return policy_;
+  }
 
   /// Registers every trained parameter, optimizer moment, slow copy, the
   /// normaliser, the Lagrangian and the RNG, so that a resumed run continues
   /// bit-for-bit.
   void add_to(Checkpoint& ck) {
+    encoder_frozen_ = false;  // a load writes the parameters through these references
     wm_.add_to(ck);
     ac_->add_to(ck, "");
     ck.add("rng", rng_);
   }
   /// Call before saving / after loading: the normaliser's state is not a plain field.
   void sync_to_checkpoint() { ac_->sync_to_checkpoint(); }
-  void sync_from_checkpoint() { ac_->sync_from_checkpoint(); }
+  void sync_from_checkpoint() {
+    encoder_frozen_ = false;
+    ac_->sync_from_checkpoint();
+  }
 
-  Bound<typename WM::Params>& world_model() { return wm_.params(); }
+  /// The world model's parameters; writable, so the next act() packs the encoder again.
+  Bound<typename WM::Params>& world_model() {
+    encoder_frozen_ = false;
+    return wm_.params();
+  }
   /// The activations of the last world-model forward (its posteriors start imagination).
   const typename WM::Work& world_model_work() const { return wm_.work(); }
   AC& actor_critic() { return *ac_; }
@@ -109,6 +131,7 @@ class Dreamer {
   WorldModelLearner<WM> wm_;  // after rng_: it draws its initial parameters from it
   std::unique_ptr<AC> ac_;
   Pol policy_;
+  bool encoder_frozen_ = false;  // policy_ holds the kernels of wm_'s current encoder
 };
 
 template <class Cfg, template <class, int> class CodecT>

@@ -28,15 +28,14 @@
 /// kernel read in row-major order, so checkpoints map without a transpose.
 ///
 /// Winograd. Where the layer is wide enough (Cin >= 8, output sizes even) and
-/// a call covers at least 16 output tiles of 2x2 (over its whole batch: the
-/// kernel is transformed once per call), ConvAlgo::Auto computes the same
-/// convolution as a Winograd F(2x2, 2x2) product instead (winograd_k4s2.hpp):
-/// 9/16 of the GEMM work, the same result up to rounding. The encoder's first
-/// stage (3 channels) and, at batch 1, its 4-tile last stage stay on im2col,
-/// where the transforms cost more than they save (BM_Conv in
-/// bench/bench_conv.cpp: at batch 1 the 8x8x64 -> 128 stage takes 78.5 us in
-/// Winograd form against 47.8 us). ConvAlgo::Im2col and ConvAlgo::Winograd
-/// force one form (tests compare the two).
+/// a call covers at least 4 output tiles of 2x2 (over its whole batch),
+/// ConvAlgo::Auto computes the same convolution as a Winograd F(2x2, 2x2)
+/// product instead (winograd_k4s2.hpp): 9/16 of the GEMM work, the same
+/// result up to rounding. The encoder's first stage (3 channels) stays on
+/// im2col. The 4-tile last stage at batch 1 pays only with its transformed
+/// kernel packed once and kept (kWinogradMinTiles below), as the acting path
+/// does. ConvAlgo::Im2col and ConvAlgo::Winograd force one form (tests
+/// compare the two).
 ///
 /// The forward product's left operand, the kernel (or its 9 Winograd point
 /// kernels), is packed for the GEMM kernel by prepare_forward
@@ -269,13 +268,15 @@ struct Conv2D {
   static constexpr int in_channels = Cin, out_channels = Cout;
 
  private:
-  /// Auto's least tile count for the Winograd form: 16, the 16x16x32 -> 64
-  /// stage at batch 1. There the kernel transform and packing once per call
-  /// still leave it no slower than im2col, and with the kernel packed once
-  /// it is a third faster; at 4 tiles (8x8x64 -> 128, batch 1) it is much
-  /// slower per call (bench/README.md, "Kernels packed once": BM_Conv on
-  /// Zen 5, 35.2 against 36.0 us, 22.5 against 34.3, 78.5 against 47.8).
-  static constexpr int kWinogradMinTiles = 16;
+  /// Auto's least tile count for the Winograd form: 4, the encoder's
+  /// 8x8x64 -> 128 stage at batch 1. Every batch-1 caller on the acting path
+  /// packs its kernels once per parameter change, not per call (the agents
+  /// once per update, deploy::Controller once per load, Policy::act_frozen),
+  /// and there the Winograd form is faster at 16 tiles and at 4 (BM_Conv on
+  /// Zen 5, bench/README.md "Kernels packed once": 22.5 against 34.3 us, 23.5
+  /// against 33.8). A caller that packs on every call pays the kernel
+  /// transform each time: at 4 tiles 78.5 against im2col's 47.8 us.
+  static constexpr int kWinogradMinTiles = 4;
   using Form = detail::ConvForm<S, Wino, Algo, K, P, kWinogradMinTiles>;
 
  public:

@@ -533,6 +533,9 @@ class Trainer {
     std::vector<S> obs(Obs);
     float act[A];
     double len = 0;
+    // The parameters are fixed for the whole evaluation: pack the encoder once.
+    const auto& wm = agent_->world_model().set;
+    eval_policy_->freeze_encoder(wm);
     for (int ep = 0; ep < episodes; ++ep) {
       base.reset(eval_rng_.next_u64());
       ObsKind::observe(e, image.data(), vec.data(), nullptr);
@@ -542,7 +545,7 @@ class Trainer {
         ObsKind::to_agent(image.data(), vec.data(), obs.data());
         for (int i = 0; i < Obs; ++i) eval_policy_->obs()(i, 0) = obs[static_cast<std::size_t>(i)];
         const bool f[1] = {first};
-        eval_policy_->act(agent_->world_model().set, agent_->deployed_actor().set, f, eval_rng_, true, act);
+        eval_policy_->act_frozen(wm, agent_->deployed_actor().set, f, eval_rng_, true, act);
         first = false;
         const env::StepResult s = base.step(act);
         ret += s.reward;
