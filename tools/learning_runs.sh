@@ -47,8 +47,9 @@ pixels() {  # name method seed: the pixel runs' one budget and mu_0, so that run
 # for PIGDreamer), so the 60k budget is finished only by runs that had a machine long
 # enough. The trainer has no schedule tied to --steps and the replay never wraps at this
 # budget, so a run's first 20k or 40k steps are what a run with that budget would have done.
-# 50k: the Zen 5 runs were resumed past 40k in a later session, as far as all six could go.
-common_budgets=(20000 40000 50000)
+# 50k: the Zen 5 runs were resumed past 40k in a later session, as far as all six could go;
+# 60k, the planned budget: a third session finished them.
+common_budgets=(20000 40000 50000 60000)
 
 last_eval() {  # file: the env steps of its last evaluation, 0 when it has none (or no file)
   local n
@@ -84,8 +85,8 @@ plot_pixels() {  # title: from the pixel runs' metrics committed in docs/results
   #   pig-vs-sd-pixels.png      one line per run, over its whole length;
   #   pig-vs-sd-pixels-20k.png  each method's seeds averaged (min-max band) up to 20k env steps,
   #                             with the numbers in pig-vs-sd-pixels-20k.md (mean and standard
-  #                             deviation across seeds at each evaluation); -40k and -50k the
-  #                             same to 40k and 50k.
+  #                             deviation across seeds at each evaluation); -40k, -50k and
+  #                             -60k the same to 40k, 50k and 60k.
   local tmp dirs=() per_seed=() per_method=() name seed run budget
   tmp=$(mktemp -d)
   for run in {pig,sd}-pixels-s{0,1,2}; do

@@ -33,8 +33,8 @@
 /// product instead (winograd_k4s2.hpp): 9/16 of the GEMM work, the same
 /// result up to rounding. The encoder's first stage (3 channels) stays on
 /// im2col. The 4-tile last stage at batch 1 pays only with its transformed
-/// kernel packed once and kept (kWinogradMinTiles below), as the acting path
-/// does. ConvAlgo::Im2col and ConvAlgo::Winograd force one form (tests
+/// kernel packed once and kept (kWinogradMinTiles below), as the agents and
+/// the controller do. ConvAlgo::Im2col and ConvAlgo::Winograd force one form (tests
 /// compare the two).
 ///
 /// The forward product's left operand, the kernel (or its 9 Winograd point
@@ -269,12 +269,13 @@ struct Conv2D {
 
  private:
   /// Auto's least tile count for the Winograd form: 4, the encoder's
-  /// 8x8x64 -> 128 stage at batch 1. Every batch-1 caller on the acting path
-  /// packs its kernels once per parameter change, not per call (the agents
-  /// once per update, deploy::Controller once per load, Policy::act_frozen),
-  /// and there the Winograd form is faster at 16 tiles and at 4 (BM_Conv on
-  /// Zen 5, bench/README.md "Kernels packed once": 22.5 against 34.3 us, 23.5
-  /// against 33.8). A caller that packs on every call pays the kernel
+  /// 8x8x64 -> 128 stage at batch 1. The deployed policy's batch-1 callers
+  /// pack its kernels once per parameter change, not per call (the agents'
+  /// act() once per update, the trainer's evaluation once per evaluation,
+  /// deploy::Controller once per load), and there the Winograd form is faster
+  /// at 16 tiles and at 4 (BM_Conv on Zen 5, bench/README.md "Kernels packed
+  /// once": 22.5 against 34.3 us, 23.5 against 33.8). A caller that packs on
+  /// every call (Policy::act, Scaffolder's exploration policy) pays the kernel
   /// transform each time: at 4 tiles 78.5 against im2col's 47.8 us.
   static constexpr int kWinogradMinTiles = 4;
   using Form = detail::ConvForm<S, Wino, Algo, K, P, kWinogradMinTiles>;
