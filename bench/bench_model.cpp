@@ -213,9 +213,15 @@ struct PolicyRig {
 };
 
 template <class P, class WM>
-void policy_step(benchmark::State& state, double flops) {
+PolicyRig<P, WM>& policy_rig() {
   static const auto rig = std::make_unique<PolicyRig<P, WM>>();
-  pig::bench::run(state, flops, [&] { rig->step(); }, 10);
+  return *rig;
+}
+
+template <class P, class WM>
+void policy_step(benchmark::State& state, double flops) {
+  auto& rig = policy_rig<P, WM>();
+  pig::bench::run(state, flops, [&] { rig.step(); }, 10);
 }
 
 void BM_PolicyStep_Small(benchmark::State& state) {
@@ -225,9 +231,9 @@ void BM_PolicyStep_Small(benchmark::State& state) {
 BENCHMARK(BM_PolicyStep_Small)->Name("BM_PolicyStep/Small")->Unit(benchmark::kMicrosecond);
 
 void BM_PolicyFreeze_Small(benchmark::State& state) {
-  static const auto rig = std::make_unique<PolicyRig<Cfg, PixelWM>>();
+  auto& rig = policy_rig<Cfg, PixelWM>();  // BM_PolicyStep/Small's: packing its own parameters again changes nothing
   pig::bench::run(
-      state, 0, [&] { rig->policy.freeze_encoder(rig->wm.set); }, 10);
+      state, 0, [&] { rig.policy.freeze_encoder(rig.wm.set); }, 10);
 }
 BENCHMARK(BM_PolicyFreeze_Small)->Name("BM_PolicyFreeze/Small")->Unit(benchmark::kMicrosecond);
 

@@ -139,7 +139,7 @@ class Distill {
   TrainMetrics train(const RB& batch) {
     TrainMetrics m;
     m.wm = wm_.step(batch, rng_, m.wm_grad_norm);
-    encoder_frozen_ = false;
+    policy_.parameters_changed();
     m.explore = teacher_->update(wm_.params().set, wm_.work(), rng_);
     auto& sw = swork_->set;
     Student::load(wm_.work(), teacher_->actor.set, sw);
@@ -162,11 +162,7 @@ class Distill {
   void act(const S* obs, bool is_first, bool sample, float* action) {
     for (int i = 0; i < Pol::Obs; ++i) policy_.obs()(i, 0) = obs[i];
     const bool first[1] = {is_first};
-    if (!encoder_frozen_) {
-      policy_.freeze_encoder(wm_.params().set);
-      encoder_frozen_ = true;
-    }
-    policy_.act_frozen(wm_.params().set, student_.set, first, rng_, sample, action);
+    policy_.act_packed_once(wm_.params().set, student_.set, first, rng_, sample, action);
   }
   /// Data collection: episodes alternate between teacher (first) and student.
   void act_collect(const S* obs, const float* priv, bool is_first, bool sample, float* action) {
@@ -180,12 +176,12 @@ class Distill {
 
   /// The student's policy; a caller may overwrite its packed encoder, so the next act() packs again.
   Pol& policy() {
-    encoder_frozen_ = false;
+    policy_.parameters_changed();
     return policy_;
   }
 
   void add_to(Checkpoint& ck) {
-    encoder_frozen_ = false;  // a load writes the parameters through these references
+    policy_.parameters_changed();  // a load writes the parameters through these references
     wm_.add_to(ck);
     ck.add("student", student_).add("student_opt", student_opt_);
     teacher_->add_to(ck, "teacher_");
@@ -195,13 +191,13 @@ class Distill {
   }
   void sync_to_checkpoint() { teacher_->sync_to_checkpoint(); }
   void sync_from_checkpoint() {
-    encoder_frozen_ = false;
+    policy_.parameters_changed();
     teacher_->sync_from_checkpoint();
   }
 
   /// Writable, so the next act() packs the encoder again.
   Bound<typename WM::Params>& world_model() {
-    encoder_frozen_ = false;
+    policy_.parameters_changed();
     return wm_.params();
   }
   const typename WM::Work& world_model_work() const { return wm_.work(); }
@@ -229,7 +225,6 @@ class Distill {
   Pol policy_;
   TeacherPol tpol_;
   std::int32_t teacher_turn_ = 0;
-  bool encoder_frozen_ = false;  // policy_ holds the kernels of wm_'s current encoder
 };
 
 }  // namespace pig::agent

@@ -148,6 +148,18 @@ class Policy {
     act_prepared(enc, rssm, actor, rng, sample, actions);
   }
 
+  /// act() for an owner whose parameters change rarely (the agents: once per
+  /// update): the encoder's kernels are packed on the first call after
+  /// parameters_changed() (or after a call that packed other kernels into
+  /// this workspace), and reused by every later call.
+  void act_packed_once(const typename WM::Params& wm, const typename Actor::Params& actor, const bool* is_first,
+                       Rng& rng, bool sample, float* actions) {
+    if (!packed_) freeze_encoder(wm);
+    act_frozen(wm, actor, is_first, rng, sample, actions);
+  }
+  /// The parameters act_packed_once reads may have changed: its next call packs again.
+  void parameters_changed() { packed_ = false; }
+
   /// The first half of act(), which needs no observation (detail::prior_step).
   /// It draws nothing from the RNG, so running it early (a controller does so
   /// between frames) changes no result.
@@ -159,15 +171,23 @@ class Policy {
   /// posterior on h', the actor. Each prepare() serves one act_prepared().
   void act_prepared(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
                     const typename Actor::Params& actor, Rng& rng, bool sample, float* actions) {
+    packed_ = false;  // packs enc's kernels into the workspace, over any frozen ones
     act_after_prior<false>(enc, rssm, actor, rng, sample, actions);
   }
 
   /// Packs the encoder's kernels into the workspace for act_frozen. Call again
   /// whenever enc changes: act_frozen reads the packed copy, not enc's kernels.
-  void freeze_encoder(const typename Codec::Enc::Params& enc) { Codec::prepare_enc(enc, work_->set.enc); }
+  void freeze_encoder(const typename Codec::Enc::Params& enc) {
+    Codec::prepare_enc(enc, work_->set.enc);
+    packed_ = false;  // any encoder's kernels: act_packed_once packs its own
+  }
 
-  /// freeze_encoder for the encoder of a whole world model.
-  void freeze_encoder(const typename WM::Params& wm) { freeze_encoder(wm.codec.enc); }
+  /// freeze_encoder for the encoder of a whole world model; act_packed_once
+  /// takes these kernels as its own until parameters_changed().
+  void freeze_encoder(const typename WM::Params& wm) {
+    freeze_encoder(wm.codec.enc);
+    packed_ = true;
+  }
 
   /// act_prepared with the encoder kernels packed by the last freeze_encoder
   /// (enc must be the parameters frozen then): the same actions without the
@@ -178,8 +198,7 @@ class Policy {
   }
 
   /// act() with the encoder kernels packed by the last freeze_encoder(wm):
-  /// what the agents run between two updates, which change the parameters
-  /// and so refreeze (once per update instead of once per step).
+  /// act_packed_once's step once the kernels are packed.
   void act_frozen(const typename WM::Params& wm, const typename Actor::Params& actor, const bool* is_first,
                   Rng& rng, bool sample, float* actions) {
     prepare(wm.rssm, is_first);
@@ -208,6 +227,7 @@ class Policy {
   }
 
   std::unique_ptr<Bound<Work>> work_;
+  bool packed_ = false;  // the workspace holds the kernels of the last freeze_encoder(wm)
 };
 
 }  // namespace pig::agent

@@ -65,7 +65,7 @@ class Dreamer {
     // The actor-critic starts from the posteriors of the pre-update forward
     // (SafeDreamer passes the world model's `post` to the behaviour update).
     m.ac = ac_->update(wm_.params().set, wm_.work(), rng_);
-    encoder_frozen_ = false;
+    policy_.parameters_changed();
     return m;
   }
 
@@ -78,16 +78,12 @@ class Dreamer {
   void act(const S* obs, bool is_first, bool sample, float* action) {
     for (int i = 0; i < Pol::Obs; ++i) policy_.obs()(i, 0) = obs[i];
     const bool first[1] = {is_first};
-    if (!encoder_frozen_) {
-      policy_.freeze_encoder(wm_.params().set);
-      encoder_frozen_ = true;
-    }
-    policy_.act_frozen(wm_.params().set, ac_->actor.set, first, rng_, sample, action);
+    policy_.act_packed_once(wm_.params().set, ac_->actor.set, first, rng_, sample, action);
   }
   /// The acting policy; its workspace holds the packed encoder, which a caller
   /// may overwrite (Policy::act), so the next act() packs again.
   Pol& policy() {
-    encoder_frozen_ = false;
+    policy_.parameters_changed();
     return policy_;
   }
 
@@ -95,7 +91,7 @@ class Dreamer {
   /// normaliser, the Lagrangian and the RNG, so that a resumed run continues
   /// bit-for-bit.
   void add_to(Checkpoint& ck) {
-    encoder_frozen_ = false;  // a load writes the parameters through these references
+    policy_.parameters_changed();  // a load writes the parameters through these references
     wm_.add_to(ck);
     ac_->add_to(ck, "");
     ck.add("rng", rng_);
@@ -103,13 +99,13 @@ class Dreamer {
   /// Call before saving / after loading: the normaliser's state is not a plain field.
   void sync_to_checkpoint() { ac_->sync_to_checkpoint(); }
   void sync_from_checkpoint() {
-    encoder_frozen_ = false;
+    policy_.parameters_changed();
     ac_->sync_from_checkpoint();
   }
 
   /// The world model's parameters; writable, so the next act() packs the encoder again.
   Bound<typename WM::Params>& world_model() {
-    encoder_frozen_ = false;
+    policy_.parameters_changed();
     return wm_.params();
   }
   /// The activations of the last world-model forward (its posteriors start imagination).
@@ -131,7 +127,6 @@ class Dreamer {
   WorldModelLearner<WM> wm_;  // after rng_: it draws its initial parameters from it
   std::unique_ptr<AC> ac_;
   Pol policy_;
-  bool encoder_frozen_ = false;  // policy_ holds the kernels of wm_'s current encoder
 };
 
 template <class Cfg, template <class, int> class CodecT>

@@ -34,8 +34,8 @@
 /// result up to rounding. The encoder's first stage (3 channels) stays on
 /// im2col. The 4-tile last stage at batch 1 pays only with its transformed
 /// kernel packed once and kept (kWinogradMinTiles below), as the agents and
-/// the controller do. ConvAlgo::Im2col and ConvAlgo::Winograd force one form (tests
-/// compare the two).
+/// the controller do. ConvAlgo::Im2col and ConvAlgo::Winograd force one form
+/// (tests compare the two).
 ///
 /// The forward product's left operand, the kernel (or its 9 Winograd point
 /// kernels), is packed for the GEMM kernel by prepare_forward
