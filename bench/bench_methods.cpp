@@ -10,6 +10,8 @@
 //                                        frame (uint8 -> encoder -> posterior -> actor)
 //   BM_ControllerLatency/Small           the same step() after an untimed prepare()
 //                                        (the prior step run between frames)
+//   BM_Controller{Step,Latency}/Small/bf16  the same with nn::Weights::Bf16: the
+//                                        dense layers on bf16 copies of their weights
 //
 // Methods: safedreamer, pigdreamer, pig_norep, informed_dreamer, scaffolder
 // (its actor-critic update is both of its actor-critics: the target actor in
@@ -161,8 +163,9 @@ BENCHMARK(BM_AC_Scaff)->Name("BM_ActorCriticTrain/Small/scaffolder")->Unit(bench
 
 /// The controller from a file written by Controller::save of a freshly
 /// initialised PIGDreamer's deployed parts (weights do not change the cost).
+template <pig::nn::Weights Wt = pig::nn::Weights::Float>
 struct ControllerRig {
-  using Ctl = pig::deploy::Controller<Cfg>;
+  using Ctl = pig::deploy::Controller<Cfg, pig::model::ImageCodec, Wt>;
   std::unique_ptr<Ctl> ctl;
   std::unique_ptr<std::uint8_t[]> frame{new std::uint8_t[Ctl::Obs]};
   int t = 0;
@@ -180,8 +183,9 @@ struct ControllerRig {
   }
 };
 
-void BM_ControllerStep_Small(benchmark::State& state) {
-  static const auto r = std::make_unique<ControllerRig>();
+template <pig::nn::Weights Wt>
+void controller_step(benchmark::State& state) {
+  static const auto r = std::make_unique<ControllerRig<Wt>>();
   pig::bench::run(
       state, F::policy_flops(F::encoder_macs().total, F::embed_size()),
       [&] {
@@ -190,13 +194,17 @@ void BM_ControllerStep_Small(benchmark::State& state) {
       },
       10);
 }
+void BM_ControllerStep_Small(benchmark::State& state) { controller_step<pig::nn::Weights::Float>(state); }
+void BM_ControllerStep_SmallBf16(benchmark::State& state) { controller_step<pig::nn::Weights::Bf16>(state); }
 BENCHMARK(BM_ControllerStep_Small)->Name("BM_ControllerStep/Small")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ControllerStep_SmallBf16)->Name("BM_ControllerStep/Small/bf16")->Unit(benchmark::kMicrosecond);
 
 /// The frame-to-action latency when the controller runs prepare() (the prior
 /// step, which needs no frame) between frames, as a control loop can while the
 /// actuators act: only step() is timed. allocs counts prepare() and step().
-void BM_ControllerLatency_Small(benchmark::State& state) {
-  static const auto r = std::make_unique<ControllerRig>();
+template <pig::nn::Weights Wt>
+void controller_latency(benchmark::State& state) {
+  static const auto r = std::make_unique<ControllerRig<Wt>>();
   pig::bench::run(
       state, F::policy_flops(F::encoder_macs().total, F::embed_size()) - 2 * F::img_step_macs(),
       [&] {
@@ -205,6 +213,9 @@ void BM_ControllerLatency_Small(benchmark::State& state) {
       },
       [&] { benchmark::DoNotOptimize(r->ctl->step(r->frame.get())); }, 10);
 }
+void BM_ControllerLatency_Small(benchmark::State& state) { controller_latency<pig::nn::Weights::Float>(state); }
+void BM_ControllerLatency_SmallBf16(benchmark::State& state) { controller_latency<pig::nn::Weights::Bf16>(state); }
 BENCHMARK(BM_ControllerLatency_Small)->Name("BM_ControllerLatency/Small")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ControllerLatency_SmallBf16)->Name("BM_ControllerLatency/Small/bf16")->Unit(benchmark::kMicrosecond);
 
 }  // namespace

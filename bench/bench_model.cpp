@@ -14,6 +14,9 @@
 //   BM_PolicyFreeze/Small            that packing (Policy::freeze_encoder), once
 //                                    per update: 0.5 updates per env step at the
 //                                    default train ratio.
+//   BM_Policy{Step,Freeze}/Small/bf16  the same two for a Policy with
+//                                    nn::Weights::Bf16 (dense layers on bf16
+//                                    copies, made by freeze with the packing).
 //   BM_*/Paper                       the same three at the Paper preset (pixels;
 //                                    imagination from all B·T = 1024 starts).
 //
@@ -187,11 +190,11 @@ BENCHMARK(BM_ActorCriticTrain_Paper)
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2);
 
-template <class P, class WM>
+template <class P, class WM, pig::nn::Weights Wt = pig::nn::Weights::Float>
 struct PolicyRig {
   using S = typename WM::S;
   using Actor = typename pig::agent::ActorCritic<P, WM>::Actor;
-  using Pol = pig::agent::Policy<WM, Actor, 1>;
+  using Pol = pig::agent::Policy<WM, Actor, 1, Wt>;
   pig::Bound<typename WM::Params> wm;
   pig::Bound<typename Actor::Params> actor;
   Pol policy;
@@ -203,8 +206,9 @@ struct PolicyRig {
     Actor::init(actor.set, rng, 1.0);
     auto obs = policy.obs();
     for (int i = 0; i < obs.rows(); ++i) obs(i, 0) = static_cast<S>(rng.uniform(0, 1));
-    policy.freeze_encoder(wm.set);
+    freeze();
   }
+  void freeze() { policy.freeze(wm.set.codec.enc, wm.set.rssm, actor.set); }
   void step() {
     const bool first = t++ % 1000 == 0;
     policy.act_frozen(wm.set, actor.set, &first, rng, true, action);
@@ -212,15 +216,15 @@ struct PolicyRig {
   }
 };
 
-template <class P, class WM>
-PolicyRig<P, WM>& policy_rig() {
-  static const auto rig = std::make_unique<PolicyRig<P, WM>>();
+template <class P, class WM, pig::nn::Weights Wt = pig::nn::Weights::Float>
+PolicyRig<P, WM, Wt>& policy_rig() {
+  static const auto rig = std::make_unique<PolicyRig<P, WM, Wt>>();
   return *rig;
 }
 
-template <class P, class WM>
+template <class P, class WM, pig::nn::Weights Wt = pig::nn::Weights::Float>
 void policy_step(benchmark::State& state, double flops) {
-  auto& rig = policy_rig<P, WM>();
+  auto& rig = policy_rig<P, WM, Wt>();
   pig::bench::run(state, flops, [&] { rig.step(); }, 10);
 }
 
@@ -229,13 +233,23 @@ void BM_PolicyStep_Small(benchmark::State& state) {
   policy_step<Cfg, PixelWM>(state, F::policy_flops(F::encoder_macs().total, F::embed_size()));
 }
 BENCHMARK(BM_PolicyStep_Small)->Name("BM_PolicyStep/Small")->Unit(benchmark::kMicrosecond);
-
-void BM_PolicyFreeze_Small(benchmark::State& state) {
-  auto& rig = policy_rig<Cfg, PixelWM>();  // BM_PolicyStep/Small's: packing its own parameters again changes nothing
-  pig::bench::run(
-      state, 0, [&] { rig.policy.freeze_encoder(rig.wm.set); }, 10);
+void BM_PolicyStep_SmallBf16(benchmark::State& state) {
+  using F = Flops<Cfg>;
+  policy_step<Cfg, PixelWM, pig::nn::Weights::Bf16>(state, F::policy_flops(F::encoder_macs().total, F::embed_size()));
 }
+BENCHMARK(BM_PolicyStep_SmallBf16)->Name("BM_PolicyStep/Small/bf16")->Unit(benchmark::kMicrosecond);
+
+// BM_PolicyStep/Small's rig: packing its own parameters again changes nothing.
+template <pig::nn::Weights Wt>
+void policy_freeze(benchmark::State& state) {
+  auto& rig = policy_rig<Cfg, PixelWM, Wt>();
+  pig::bench::run(
+      state, 0, [&] { rig.freeze(); }, 10);
+}
+void BM_PolicyFreeze_Small(benchmark::State& state) { policy_freeze<pig::nn::Weights::Float>(state); }
+void BM_PolicyFreeze_SmallBf16(benchmark::State& state) { policy_freeze<pig::nn::Weights::Bf16>(state); }
 BENCHMARK(BM_PolicyFreeze_Small)->Name("BM_PolicyFreeze/Small")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_PolicyFreeze_SmallBf16)->Name("BM_PolicyFreeze/Small/bf16")->Unit(benchmark::kMicrosecond);
 
 void BM_PolicyStep_SmallLidar(benchmark::State& state) {
   using F = Flops<Cfg>;

@@ -7,7 +7,10 @@
 // runs prepare() while the actuators act; this one runs it just before step()
 // and times the two apart.
 //
-//   example_env_controller_closed_loop POLICY.bin [TASK] [EPISODES] [small|tiny]
+//   example_env_controller_closed_loop POLICY.bin [TASK] [EPISODES] [small|tiny] [float|bf16]
+//
+// bf16 runs the controller with nn::Weights::Bf16 (the dense layers on bf16
+// copies of their weights) on the same file.
 //
 // deploy::Controller needs pig::pig only; this example links pig::env for the
 // simulator and its camera. The privileged vector is never read.
@@ -25,10 +28,10 @@
 
 namespace {
 
-template <class Cfg>
+template <class Cfg, pig::nn::Weights Wt>
 int run(const std::string& file, const std::string& task, int episodes) {
   constexpr int Res = Cfg::image;
-  pig::deploy::Controller<Cfg> ctl(file);  // throws pig::Error naming the file on any mismatch
+  pig::deploy::Controller<Cfg, pig::model::ImageCodec, Wt> ctl(file);  // throws pig::Error naming the file on any mismatch
   auto env = std::make_unique<pig::env::ActionRepeat>(pig::env::make_env(task, 100), 4);
   pig::env::VisionEnv<Res> vision(std::move(env));
   std::vector<std::uint8_t> image(static_cast<std::size_t>(Res) * Res * 3);
@@ -78,19 +81,25 @@ int run(const std::string& file, const std::string& task, int episodes) {
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: %s POLICY.bin [TASK] [EPISODES>0] [small|tiny]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s POLICY.bin [TASK] [EPISODES>0] [small|tiny] [float|bf16]\n", argv[0]);
     return 2;
   }
   const std::string file = argv[1];
   const std::string task = argc > 2 ? argv[2] : "SafetyPointGoal1";
   const int episodes = argc > 3 ? std::atoi(argv[3]) : 3;
   const std::string preset = argc > 4 ? argv[4] : "small";
-  if (episodes <= 0 || (preset != "small" && preset != "tiny")) {
-    std::fprintf(stderr, "usage: %s POLICY.bin [TASK] [EPISODES>0] [small|tiny]\n", argv[0]);
+  const std::string weights = argc > 5 ? argv[5] : "float";
+  if (episodes <= 0 || (preset != "small" && preset != "tiny") || (weights != "float" && weights != "bf16")) {
+    std::fprintf(stderr, "usage: %s POLICY.bin [TASK] [EPISODES>0] [small|tiny] [float|bf16]\n", argv[0]);
     return 2;
   }
   try {
-    return preset == "small" ? run<pig::model::Small>(file, task, episodes) : run<pig::model::Tiny>(file, task, episodes);
+    using W = pig::nn::Weights;
+    if (weights == "bf16")
+      return preset == "small" ? run<pig::model::Small, W::Bf16>(file, task, episodes)
+                               : run<pig::model::Tiny, W::Bf16>(file, task, episodes);
+    return preset == "small" ? run<pig::model::Small, W::Float>(file, task, episodes)
+                             : run<pig::model::Tiny, W::Float>(file, task, episodes);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return 1;

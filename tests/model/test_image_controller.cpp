@@ -4,9 +4,13 @@
 // must still give the actions of the training-time policy, which packs them on
 // every call; an edit through params() must reach the next step. The agents
 // pack once per update: after train() their next step acts on the new kernels.
+// A bf16 controller (nn::Weights::Bf16) gives a bf16 policy's actions bit for
+// bit and stays within the weights' rounding of the float controller.
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <limits>
@@ -90,6 +94,81 @@ TEST_CASE("image controller: packed-once kernels give the training-time policy's
     for (int i = 0; i < WM::A; ++i) CHECK(c[i] == a[i]);
     CHECK(ctl.state().embed.map() == pol.work().embed.map());
     w3 = kept;  // exactly: the next pass loads the file's kernel again
+  }
+  std::remove(path.c_str());
+}
+
+TEST_CASE("bf16 controller: a bf16 policy's actions bit for bit, the float controller's within rounding") {
+  using CtlB = pig::deploy::Controller<Cfg, pig::model::ImageCodec, pig::nn::Weights::Bf16>;
+  using PolB = pig::agent::Policy<WM, Ctl::Actor, 1, pig::nn::Weights::Bf16>;
+  const std::string path = std::string(PIG_TEST_DATA_DIR) + "/image_policy_bf16.bin";
+  pig::Bound<WM::Params> wm;
+  pig::Bound<Ctl::Actor::Params> actor;
+  pig::Rng rng(47);
+  WM::init(wm.set, rng);
+  Ctl::Actor::init(actor.set, rng, 1.0);
+  for (std::size_t i = 0; i < wm.buffer.size(); ++i) wm.buffer.data()[i] += float(0.05 * rng.normal());
+  for (std::size_t i = 0; i < actor.buffer.size(); ++i) actor.buffer.data()[i] += float(0.05 * rng.normal());
+  Ctl::save(path, wm.set.codec.enc, wm.set.rssm, actor.set);
+
+  for (bool sample : {false, true}) {
+    CAPTURE(sample);
+    CtlB ctl(path, {sample, 3});
+    Ctl ctl_f(path, {sample, 3});
+    PolB pol;
+    pig::Rng r(3);
+    std::vector<std::uint8_t> frame(kFrame);
+    std::size_t allocs = 0;
+    double worst_action = 0, worst_h = 0;
+    for (int t = 0; t < 12; ++t) {
+      CAPTURE(t);
+      frame_at(t, frame.data());
+      WM::Codec::load_frames(frame.data(), pol.work().obs);
+      const bool first[1] = {t == 0};
+      float a[WM::A];
+      pol.act(wm.set, actor.set, first, r, sample, a);  // copies made per call
+      pig::test::AllocScope scope;
+      const float* c = ctl.step(frame.data());
+      if (t > 0) allocs += scope.count();
+      for (int i = 0; i < WM::A; ++i) REQUIRE(c[i] == a[i]);
+      REQUIRE(ctl.state().h.map() == pol.work().h.map());
+      const float* f = ctl_f.step(frame.data());
+      for (int i = 0; i < WM::A; ++i) worst_action = std::max(worst_action, double(std::abs(c[i] - f[i])));
+      worst_h = std::max(worst_h, double((ctl.state().h.map() - ctl_f.state().h.map()).cwiseAbs().maxCoeff()));
+    }
+    CHECK(allocs == 0);
+    // The weights' relative rounding is at most 2^-8: the two controllers
+    // stay close over the episode, yet the bf16 one is not the float one.
+    CAPTURE(worst_action);
+    CAPTURE(worst_h);
+    CHECK(worst_h > 0);
+    CHECK(worst_h < 0.02);
+    CHECK(worst_action < 0.02);
+
+    // An edit of an actor weight through params(): the next step makes the
+    // copies again (a stale copy would keep the old action).
+    float* w_ctl = nullptr;
+    pig::for_each_tensor(ctl.params().actor, [&](const std::string&, auto& t) {
+      if (w_ctl == nullptr) w_ctl = t.data;
+    });
+    float* w_pol = nullptr;
+    pig::for_each_tensor(actor.set, [&](const std::string&, auto& t) {
+      if (w_pol == nullptr) w_pol = t.data;
+    });
+    float kept[16];
+    for (int i = 0; i < 16; ++i) {
+      kept[i] = w_pol[i];
+      w_ctl[i] += 0.75f;
+      w_pol[i] += 0.75f;
+    }
+    frame_at(12, frame.data());
+    WM::Codec::load_frames(frame.data(), pol.work().obs);
+    const bool first[1] = {false};
+    float a[WM::A];
+    pol.act(wm.set, actor.set, first, r, sample, a);
+    const float* c = ctl.step(frame.data());
+    for (int i = 0; i < WM::A; ++i) CHECK(c[i] == a[i]);
+    for (int i = 0; i < 16; ++i) w_pol[i] = kept[i];  // exactly: the next pass loads the file's weights
   }
   std::remove(path.c_str());
 }

@@ -15,6 +15,14 @@
 /// Only the encoder, the RSSM and the actor run; nothing else of the training
 /// graph is touched. All state and scratch are members built at construction:
 /// act() allocates nothing.
+///
+/// Wt = nn::Weights::Bf16 runs the dense layers of the step (img_in, GRU,
+/// posterior, actor) on bf16 copies of their weights made by freeze()
+/// (nn/bf16_layers.hpp): half the bytes a batch-1 step streams from memory;
+/// activations and sums stay float, and the encoder keeps its float kernels.
+/// The actions then differ from the float policy's by the weights' rounding
+/// (tests/model/test_image_controller.cpp bounds how much), and a bf16
+/// controller (deploy/controller.hpp) gives a bf16 policy's actions bit for bit.
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -28,6 +36,7 @@
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"
 #include "pig/dist/normal_head.hpp"
+#include "pig/nn/bf16_layers.hpp"
 
 namespace pig::agent {
 
@@ -39,8 +48,9 @@ namespace detail {
 /// (its deterministic part, Rssm::deter_step: z' comes from the posterior, so
 /// the prior logits are not computed). It needs no observation and draws
 /// nothing from the RNG.
-template <class R, class Work>
-void prior_step(const typename R::Params& rssm, const bool* is_first, Work& w) {
+/// K: void for the float weights, R::Bf16 for the copies in *k.
+template <class R, class K, class Work>
+void prior_step_with(const typename R::Params& rssm, const K* k, const bool* is_first, Work& w) {
   constexpr int W = std::remove_reference_t<decltype(w.h)>::cols;
   bool any_first = false;
   for (int c = 0; c < W; ++c) any_first = any_first || is_first[c];
@@ -53,16 +63,25 @@ void prior_step(const typename R::Params& rssm, const bool* is_first, Work& w) {
         w.a_prev.map().col(c).setZero();
       }
   }
-  R::deter_step(rssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
+  if constexpr (std::is_void_v<K>)
+    R::deter_step(rssm, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
+  else
+    R::deter_step(rssm, *k, w.h.map(), w.z.map(), w.a_prev.map(), w.img);
+}
+template <class R, class Work>
+void prior_step(const typename R::Params& rssm, const bool* is_first, Work& w) {
+  prior_step_with<R, void>(rssm, nullptr, is_first, w);
 }
 
 /// The second half of a control step, shared by Policy and ExplorePolicy
 /// (agent/scaffolder.hpp) once img_step and the posterior have filled w.img and
 /// w.post: draw z' (or take its mode), carry h', form the actor's input [h'; z'],
 /// draw the action (or take its mode) and keep its clipped value as a_prev, which
-/// is also what the environment executes.
-template <class Dist, class Actor, class Normal, class Work>
-void act_from_posterior(const typename Actor::Params& actor, Work& w, Rng& rng, bool sample) {
+/// is also what the environment executes. ka: the actor's bf16 copies
+/// (nn/bf16_layers.hpp), or none for its float weights.
+template <class Dist, class Actor, class Normal, class Work, class KA = void>
+void act_from_posterior(const typename Actor::Params& actor, Work& w, Rng& rng, bool sample,
+                        const KA* ka = nullptr) {
   using S = typename Work::Scalar;
   constexpr int D = std::remove_reference_t<decltype(w.h)>::rows;
   constexpr int SK = std::remove_reference_t<decltype(w.z)>::rows;
@@ -73,7 +92,10 @@ void act_from_posterior(const typename Actor::Params& actor, Work& w, Rng& rng, 
   w.h.map() = w.img.h.map();
   w.feat.map().template topRows<D>() = w.h.map();
   w.feat.map().template bottomRows<SK>() = w.z.map();
-  Actor::forward(actor, w.feat.map(), w.actor_out.map(), w.actor_c);
+  if constexpr (std::is_void_v<KA>)
+    Actor::forward(actor, w.feat.map(), w.actor_out.map(), w.actor_c);
+  else
+    nn::Bf16Packed<Actor>::forward(actor, *ka, w.feat.map(), w.actor_out.map(), w.actor_c);
   if (sample)
     Normal::forward(w.actor_out.map(), rng, w.normal, w.action.map());
   else
@@ -83,9 +105,10 @@ void act_from_posterior(const typename Actor::Params& actor, Work& w, Rng& rng, 
 
 }  // namespace detail
 
-template <class WM, class Actor, int W = 1>
+template <class WM, class Actor, int W = 1, nn::Weights Wt = nn::Weights::Float>
 class Policy {
  public:
+  static constexpr bool bf16 = Wt == nn::Weights::Bf16;
   using S = typename WM::S;
   static constexpr int D = WM::D, SK = WM::SK, F = WM::F, A = WM::A, E = WM::E, Obs = WM::Obs;
   using R = typename WM::R;
@@ -127,7 +150,16 @@ class Policy {
     }
   };
 
-  Policy() : work_(std::make_unique<Bound<Work>>()) { warm_up_gemm<S>(); }
+  /// A Bf16 policy's copies of the RSSM's and the actor's weight matrices.
+  struct Bf16Kernels {
+    typename R::Bf16 rssm;
+    typename nn::Bf16Packed<Actor>::Data actor;
+  };
+
+  Policy() : work_(std::make_unique<Bound<Work>>()) {
+    if constexpr (bf16) kernels_ = std::make_unique<Bf16Kernels>();
+    warm_up_gemm<S>();
+  }
 
   /// Preprocessed observations of the W environments, (Obs x W), to fill before act().
   auto obs() { return work_->set.obs.map(); }
@@ -144,8 +176,14 @@ class Policy {
   /// the (naive) RSSM and the actor (deploy/controller.hpp).
   void act(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
            const typename Actor::Params& actor, const bool* is_first, Rng& rng, bool sample, float* actions) {
-    prepare(rssm, is_first);
-    act_prepared(enc, rssm, actor, rng, sample, actions);
+    if constexpr (bf16) {
+      freeze(enc, rssm, actor);  // the copies are made per call, like the encoder's packing
+      prepare(rssm, is_first);
+      act_frozen(enc, rssm, actor, rng, sample, actions);
+    } else {
+      prepare(rssm, is_first);
+      act_prepared(enc, rssm, actor, rng, sample, actions);
+    }
   }
 
   /// act() for an owner whose parameters change rarely (the agents: once per
@@ -154,7 +192,10 @@ class Policy {
   /// this workspace), and reused by every later call.
   void act_packed_once(const typename WM::Params& wm, const typename Actor::Params& actor, const bool* is_first,
                        Rng& rng, bool sample, float* actions) {
-    if (!packed_) freeze_encoder(wm);
+    if (!packed_) {
+      freeze(wm.codec.enc, wm.rssm, actor);
+      packed_ = true;
+    }
     act_frozen(wm, actor, is_first, rng, sample, actions);
   }
   /// The parameters act_packed_once reads may have changed: its next call packs again.
@@ -163,14 +204,21 @@ class Policy {
   /// The first half of act(), which needs no observation (detail::prior_step).
   /// It draws nothing from the RNG, so running it early (a controller does so
   /// between frames) changes no result.
+  /// A Bf16 policy runs it on the copies of its last freeze().
   void prepare(const typename R::Params& rssm, const bool* is_first) {
-    detail::prior_step<R>(rssm, is_first, work_->set);
+    if constexpr (bf16) {
+      PIG_CHECK(dense_packed_, "Policy::prepare: a bf16 policy steps on the copies freeze() makes; call freeze first");
+      detail::prior_step_with<R>(rssm, &kernels_->rssm, is_first, work_->set);
+    } else {
+      detail::prior_step<R>(rssm, is_first, work_->set);
+    }
   }
 
   /// The second half, after prepare() on the same state: encode obs(), the
   /// posterior on h', the actor. Each prepare() serves one act_prepared().
   void act_prepared(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
                     const typename Actor::Params& actor, Rng& rng, bool sample, float* actions) {
+    static_assert(!bf16, "Policy::act_prepared: a bf16 policy steps on frozen copies: freeze, prepare, act_frozen");
     packed_ = false;  // packs enc's kernels into the workspace, over any frozen ones
     act_after_prior<false>(enc, rssm, actor, rng, sample, actions);
   }
@@ -182,16 +230,31 @@ class Policy {
     packed_ = false;  // any encoder's kernels: act_packed_once packs its own
   }
 
+  /// Everything a frozen step reads that is packed: the encoder's kernels
+  /// and, for a Bf16 policy, the bf16 copies of the RSSM's and the actor's
+  /// matrices. Call again whenever the parameters change.
+  void freeze(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
+              const typename Actor::Params& actor) {
+    freeze_encoder(enc);
+    if constexpr (bf16) {
+      R::pack_bf16(rssm, kernels_->rssm);
+      nn::Bf16Packed<Actor>::pack(actor, kernels_->actor);
+      dense_packed_ = true;
+    }
+  }
+
   /// freeze_encoder for the encoder of a whole world model; act_packed_once
   /// takes these kernels as its own until parameters_changed().
   void freeze_encoder(const typename WM::Params& wm) {
+    static_assert(!bf16, "Policy::freeze_encoder(wm): a bf16 policy also packs its dense weights: freeze(enc, rssm, actor)");
     freeze_encoder(wm.codec.enc);
     packed_ = true;
   }
 
   /// act_prepared with the encoder kernels packed by the last freeze_encoder
-  /// (enc must be the parameters frozen then): the same actions without the
-  /// per-call packing, for a policy whose parameters are fixed.
+  /// or freeze (enc must be the parameters frozen then): the same actions
+  /// without the per-call packing, for a policy whose parameters are fixed.
+  /// A Bf16 policy also reads the bf16 copies of its last freeze.
   void act_frozen(const typename Codec::Enc::Params& enc, const typename R::Params& rssm,
                   const typename Actor::Params& actor, Rng& rng, bool sample, float* actions) {
     act_after_prior<true>(enc, rssm, actor, rng, sample, actions);
@@ -221,13 +284,21 @@ class Policy {
       Codec::encode_enc_prepared(enc, w.obs.map(), w.embed.map(), w.enc);
     else
       Codec::encode_enc(enc, w.obs.map(), w.embed.map(), w.enc);
-    R::posterior(rssm, w.img.h.map(), w.embed.map(), w.post);
-    detail::act_from_posterior<typename R::Dist, Actor, Normal>(actor, w, rng, sample);
+    if constexpr (bf16) {
+      PIG_CHECK(dense_packed_, "Policy::act_frozen: a bf16 policy steps on the copies freeze() makes; call freeze first");
+      R::posterior(rssm, kernels_->rssm, w.img.h.map(), w.embed.map(), w.post);
+      detail::act_from_posterior<typename R::Dist, Actor, Normal>(actor, w, rng, sample, &kernels_->actor);
+    } else {
+      R::posterior(rssm, w.img.h.map(), w.embed.map(), w.post);
+      detail::act_from_posterior<typename R::Dist, Actor, Normal>(actor, w, rng, sample);
+    }
     for (int i = 0; i < A * W; ++i) actions[i] = static_cast<float>(w.a_prev.data[i]);
   }
 
   std::unique_ptr<Bound<Work>> work_;
   bool packed_ = false;  // the workspace holds the kernels of the last freeze_encoder(wm)
+  std::unique_ptr<Bf16Kernels> kernels_;  // Bf16 only
+  bool dense_packed_ = false;              // kernels_ holds the copies of some freeze()
 };
 
 }  // namespace pig::agent

@@ -20,8 +20,8 @@
 /// links nothing else. Construction allocates (parameters, workspace, GEMM
 /// scratch); step() allocates nothing. The parameters are fixed between
 /// loads, so the first step after a load packs the encoder's convolution
-/// kernels into the workspace (Policy::freeze_encoder) and every later step
-/// reuses them; the actions are those of the training-time policy.
+/// kernels into the workspace (Policy::freeze) and every later step reuses
+/// them; the actions are those of the training-time policy.
 ///
 /// Files: `pig export` writes them (tools/export.cpp) in the checked
 /// checkpoint format (io/checkpoint.hpp) with one section "controller" holding
@@ -55,7 +55,11 @@ struct ControllerOptions {
   std::uint64_t seed = 0;
 };
 
-template <class Cfg, template <class, int> class CodecT = model::ImageCodec>
+/// Wt = nn::Weights::Bf16 steps on bf16 copies of the dense layers' weights,
+/// made once per load (agent/policy.hpp): the same files, half the bytes per
+/// step for those layers, actions within the weights' rounding of the float
+/// controller's and bit for bit those of a bf16 Policy.
+template <class Cfg, template <class, int> class CodecT = model::ImageCodec, nn::Weights Wt = nn::Weights::Float>
 class Controller {
  public:
   using S = typename Cfg::Scalar;
@@ -65,7 +69,7 @@ class Controller {
   static constexpr int F = WM::F, A = WM::A, Obs = WM::Obs;
   /// The actor of agent/actor_critic.hpp (mean and std pre-activations on f^-).
   using Actor = model::Head<S, F, 2 * A, Cfg::units, Cfg::head_layers>;
-  using Pol = agent::Policy<WM, Actor, 1>;
+  using Pol = agent::Policy<WM, Actor, 1, Wt>;
 
   struct Params {
     using Scalar = S;
@@ -130,6 +134,11 @@ class Controller {
   /// calling it twice does the work once.
   void prepare() {
     PIG_CHECK(loaded_, "Controller::prepare: no controller file loaded");
+    // The parameters are fixed between loads, so they are packed once, not per step.
+    if (!frozen_) {
+      policy_->freeze(params_->set.enc, params_->set.rssm, params_->set.actor);
+      frozen_ = true;
+    }
     if (prepared_) return;
     const bool first[1] = {first_};
     policy_->prepare(params_->set.rssm, first);
@@ -153,9 +162,9 @@ class Controller {
   }
 
   const Params& params() const { return params_->set; }
-  /// Mutable parameters: the next step() packs the encoder's kernels again
-  /// from them, so edits made through this reference before that step count;
-  /// keep no reference across steps.
+  /// Mutable parameters: the next prepare() (or step()) packs them again, so
+  /// edits made through this reference before it count; keep no reference
+  /// across steps.
   Params& params() {
     frozen_ = false;
     return params_->set;
@@ -166,11 +175,6 @@ class Controller {
   const float* act() {
     PIG_CHECK(loaded_, "Controller::step: no controller file loaded");
     prepare();
-    // The kernels are fixed between loads, so they are packed once, not per step.
-    if (!frozen_) {
-      policy_->freeze_encoder(params_->set.enc);
-      frozen_ = true;
-    }
     policy_->act_frozen(params_->set.enc, params_->set.rssm, params_->set.actor, rng_, opt_.sample, action_);
     first_ = false;
     prepared_ = false;
@@ -204,7 +208,7 @@ class Controller {
   bool first_ = true;
   bool prepared_ = false;  // policy_ holds h' for the state after the last step
   bool loaded_ = false;
-  bool frozen_ = false;  // policy_ holds the encoder kernels of params_ packed
+  bool frozen_ = false;  // policy_ holds what freeze() packs of params_
   float action_[A] = {};
 };
 

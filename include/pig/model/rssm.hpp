@@ -27,6 +27,7 @@
 #include "pig/core/tensor.hpp"
 #include "pig/dist/onehot_categorical.hpp"
 #include "pig/model/config.hpp"
+#include "pig/nn/bf16_layers.hpp"
 #include "pig/nn/dense.hpp"
 #include "pig/nn/gru.hpp"
 #include "pig/nn/mlp.hpp"
@@ -222,11 +223,30 @@ struct Rssm {
                          const Eigen::MatrixBase<AP>& a_prev, ImgCache<B>& c) {
     static_assert(HP::RowsAtCompileTime == D && ZP::RowsAtCompileTime == SK && AP::RowsAtCompileTime == A,
                   "Rssm::deter_step: h, z and a must have deter, stoch*classes and action rows.");
-    auto zin = c.zin.map();
-    zin.template topRows<SK>() = z_prev;
-    zin.template bottomRows<A>() = a_prev;
-    ImgIn::forward(p.img_in, c.zin.map(), c.x.map(), c.in_c);
-    Cell::forward(p.gru, h_prev, c.x.map(), c.h.map(), c.gru_c);
+    deter_step_with<void>(p, nullptr, h_prev, z_prev, a_prev, c);
+  }
+
+  /// bf16 copies of the weight matrices the acting path reads: deter_step's
+  /// (img_in, gru) and posterior's (obs_out, obs_stats) (nn/bf16_layers.hpp).
+  struct Bf16 {
+    typename nn::Bf16Packed<ImgIn>::Data img_in;
+    typename nn::Bf16Packed<Cell>::Data gru;
+    typename nn::Bf16Packed<ObsOut>::Data obs_out;
+    typename nn::Bf16Packed<Stats>::Data obs_stats;
+  };
+  static void pack_bf16(const Params& p, Bf16& k) {
+    nn::Bf16Packed<ImgIn>::pack(p.img_in, k.img_in);
+    nn::Bf16Packed<Cell>::pack(p.gru, k.gru);
+    nn::Bf16Packed<ObsOut>::pack(p.obs_out, k.obs_out);
+    nn::Bf16Packed<Stats>::pack(p.obs_stats, k.obs_stats);
+  }
+  /// deter_step with the matrix products on k (packed from p by pack_bf16).
+  template <class HP, class ZP, class AP, int B>
+  static void deter_step(const Params& p, const Bf16& k, const Eigen::MatrixBase<HP>& h_prev,
+                         const Eigen::MatrixBase<ZP>& z_prev, const Eigen::MatrixBase<AP>& a_prev, ImgCache<B>& c) {
+    static_assert(HP::RowsAtCompileTime == D && ZP::RowsAtCompileTime == SK && AP::RowsAtCompileTime == A,
+                  "Rssm::deter_step: h, z and a must have deter, stoch*classes and action rows.");
+    deter_step_with<Bf16>(p, &k, h_prev, z_prev, a_prev, c);
   }
 
   /// Backward of img_step. dh: dL/dh' from every consumer other than this
@@ -259,11 +279,15 @@ struct Rssm {
                         ObsCache<B>& c) {
     static_assert(HH::RowsAtCompileTime == D && EE::RowsAtCompileTime == E,
                   "Rssm::posterior: h must have deter rows and e embed rows.");
-    auto oin = c.oin.map();
-    oin.template topRows<D>() = h;
-    oin.template bottomRows<E>() = e;
-    ObsOut::forward(p.obs_out, c.oin.map(), c.y.map(), c.out_c);
-    Stats::forward(p.obs_stats, c.y.map(), c.post.map());
+    posterior_with<void>(p, nullptr, h, e, c);
+  }
+  /// posterior with the matrix products on k (packed from p by pack_bf16).
+  template <class HH, class EE, int B>
+  static void posterior(const Params& p, const Bf16& k, const Eigen::MatrixBase<HH>& h, const Eigen::MatrixBase<EE>& e,
+                        ObsCache<B>& c) {
+    static_assert(HH::RowsAtCompileTime == D && EE::RowsAtCompileTime == E,
+                  "Rssm::posterior: h must have deter rows and e embed rows.");
+    posterior_with<Bf16>(p, &k, h, e, c);
   }
 
   /// Backward of posterior: dh += dL/dh', de += dL/de (de may be nn::skip).
@@ -279,6 +303,38 @@ struct Rssm {
                      sub(g, [](auto& x) -> auto& { return x.obs_out; }));
     out(dh) += ws.doin.map().template topRows<D>();
     if constexpr (!nn::is_skip_v<DEE>) out(de) += ws.doin.map().template bottomRows<E>();
+  }
+
+ private:
+  // The float path (K = void, k null) and the bf16 one share every step but the products.
+  template <class K, class HP, class ZP, class AP, int B>
+  static void deter_step_with(const Params& p, const K* k, const Eigen::MatrixBase<HP>& h_prev,
+                              const Eigen::MatrixBase<ZP>& z_prev, const Eigen::MatrixBase<AP>& a_prev,
+                              ImgCache<B>& c) {
+    auto zin = c.zin.map();
+    zin.template topRows<SK>() = z_prev;
+    zin.template bottomRows<A>() = a_prev;
+    if constexpr (std::is_void_v<K>) {
+      ImgIn::forward(p.img_in, c.zin.map(), c.x.map(), c.in_c);
+      Cell::forward(p.gru, h_prev, c.x.map(), c.h.map(), c.gru_c);
+    } else {
+      nn::Bf16Packed<ImgIn>::forward(p.img_in, k->img_in, c.zin.map(), c.x.map(), c.in_c);
+      nn::Bf16Packed<Cell>::forward(p.gru, k->gru, h_prev, c.x.map(), c.h.map(), c.gru_c);
+    }
+  }
+  template <class K, class HH, class EE, int B>
+  static void posterior_with(const Params& p, const K* k, const Eigen::MatrixBase<HH>& h,
+                             const Eigen::MatrixBase<EE>& e, ObsCache<B>& c) {
+    auto oin = c.oin.map();
+    oin.template topRows<D>() = h;
+    oin.template bottomRows<E>() = e;
+    if constexpr (std::is_void_v<K>) {
+      ObsOut::forward(p.obs_out, c.oin.map(), c.y.map(), c.out_c);
+      Stats::forward(p.obs_stats, c.y.map(), c.post.map());
+    } else {
+      nn::Bf16Packed<ObsOut>::forward(p.obs_out, k->obs_out, c.oin.map(), c.y.map(), c.out_c);
+      nn::Bf16Packed<Stats>::forward(p.obs_stats, k->obs_stats, c.y.map(), c.post.map());
+    }
   }
 };
 

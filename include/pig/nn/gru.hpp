@@ -95,12 +95,21 @@ struct Gru {
   static void forward(const Params& p, const Eigen::MatrixBase<H>& h, const Eigen::MatrixBase<X>& x,
                       const Eigen::MatrixBase<HN>& h_next_, Cache<B>& c) {
     check_shapes<H, X, HN, B>();
-    HN& h_next = out(h_next_);
     auto pre = c.pre.map();
-    auto gate = c.gate.map();
     //   pre = W_h h + W_x x  =  W [h; x]   (two GEMMs on column blocks of W)
     gemm(pre, p.w.map().template leftCols<Deter>(), h);
     gemm(pre, p.w.map().template rightCols<In>(), x, S(1), S(1));
+    forward_gates(p, h, h_next_, c);
+  }
+
+  /// The rest of forward once c.pre holds W [h; x]: the norm, the gates and
+  /// h'. The bf16 acting path (nn/bf16_layers.hpp) fills c.pre its own way.
+  template <class H, class HN, int B>
+  static void forward_gates(const Params& p, const Eigen::MatrixBase<H>& h, const Eigen::MatrixBase<HN>& h_next_,
+                            Cache<B>& c) {
+    HN& h_next = out(h_next_);
+    auto pre = c.pre.map();
+    auto gate = c.gate.map();
     //   g = LN(pre), written into gate, then activated in place
     Norm::forward(p.norm, pre, gate, c.norm);
     auto r = gate.template topRows<Deter>();
