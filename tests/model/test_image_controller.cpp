@@ -40,6 +40,19 @@ constexpr int kFrame = WM::Obs;
 void frame_at(int t, std::uint8_t* f) {
   for (int i = 0; i < kFrame; ++i) f[i] = static_cast<std::uint8_t>((i * 13 + t * 29 + (i * i) % 17) % 256);
 }
+
+/// A world model and actor from their init, moved away from the init's zero
+/// output layers and unit norms so that every part moves the action, and
+/// their deployed parts written to `path`.
+void init_and_save(const std::string& path, std::uint64_t seed, pig::Bound<WM::Params>& wm,
+                   pig::Bound<Ctl::Actor::Params>& actor) {
+  pig::Rng rng(seed);
+  WM::init(wm.set, rng);
+  Ctl::Actor::init(actor.set, rng, 1.0);
+  for (std::size_t i = 0; i < wm.buffer.size(); ++i) wm.buffer.data()[i] += float(0.05 * rng.normal());
+  for (std::size_t i = 0; i < actor.buffer.size(); ++i) actor.buffer.data()[i] += float(0.05 * rng.normal());
+  Ctl::save(path, wm.set.codec.enc, wm.set.rssm, actor.set);
+}
 }  // namespace
 
 TEST_CASE("image controller: packed-once kernels give the training-time policy's actions, params() edits count") {
@@ -48,13 +61,7 @@ TEST_CASE("image controller: packed-once kernels give the training-time policy's
   const std::string path = std::string(PIG_TEST_DATA_DIR) + "/image_policy.bin";
   pig::Bound<WM::Params> wm;
   pig::Bound<Ctl::Actor::Params> actor;
-  pig::Rng rng(31);
-  WM::init(wm.set, rng);
-  Ctl::Actor::init(actor.set, rng, 1.0);
-  // Away from the init's zero output layers and unit norms, so every part moves the action.
-  for (std::size_t i = 0; i < wm.buffer.size(); ++i) wm.buffer.data()[i] += float(0.05 * rng.normal());
-  for (std::size_t i = 0; i < actor.buffer.size(); ++i) actor.buffer.data()[i] += float(0.05 * rng.normal());
-  Ctl::save(path, wm.set.codec.enc, wm.set.rssm, actor.set);
+  init_and_save(path, 31, wm, actor);
 
   for (bool sample : {false, true}) {
     CAPTURE(sample);
@@ -104,12 +111,7 @@ TEST_CASE("bf16 controller: a bf16 policy's actions bit for bit, the float contr
   const std::string path = std::string(PIG_TEST_DATA_DIR) + "/image_policy_bf16.bin";
   pig::Bound<WM::Params> wm;
   pig::Bound<Ctl::Actor::Params> actor;
-  pig::Rng rng(47);
-  WM::init(wm.set, rng);
-  Ctl::Actor::init(actor.set, rng, 1.0);
-  for (std::size_t i = 0; i < wm.buffer.size(); ++i) wm.buffer.data()[i] += float(0.05 * rng.normal());
-  for (std::size_t i = 0; i < actor.buffer.size(); ++i) actor.buffer.data()[i] += float(0.05 * rng.normal());
-  Ctl::save(path, wm.set.codec.enc, wm.set.rssm, actor.set);
+  init_and_save(path, 47, wm, actor);
 
   for (bool sample : {false, true}) {
     CAPTURE(sample);

@@ -104,7 +104,7 @@ void check_product() {
 
 }  // namespace
 
-TEST_CASE("bf16: rounding to nearest, ties to even; NaN, Inf and overflow") {
+TEST_CASE("bf16: rounding to nearest with ties to even, NaN, Inf and overflow") {
   CHECK(bf16_round(1.0f) == 0x3F80);
   CHECK(bf16_round(-1.5f) == 0xBFC0);
   CHECK(bf16_round(from_bits(0x3F808000u)) == 0x3F80);  // tie, 0x3F80 is even

@@ -225,6 +225,7 @@ class Policy {
 
   /// Packs the encoder's kernels into the workspace for act_frozen. Call again
   /// whenever enc changes: act_frozen reads the packed copy, not enc's kernels.
+  /// A Bf16 policy's dense copies are left as they are: freeze() makes both.
   void freeze_encoder(const typename Codec::Enc::Params& enc) {
     Codec::prepare_enc(enc, work_->set.enc);
     packed_ = false;  // any encoder's kernels: act_packed_once packs its own
