@@ -221,8 +221,6 @@ struct Rssm {
   template <class HP, class ZP, class AP, int B>
   static void deter_step(const Params& p, const Eigen::MatrixBase<HP>& h_prev, const Eigen::MatrixBase<ZP>& z_prev,
                          const Eigen::MatrixBase<AP>& a_prev, ImgCache<B>& c) {
-    static_assert(HP::RowsAtCompileTime == D && ZP::RowsAtCompileTime == SK && AP::RowsAtCompileTime == A,
-                  "Rssm::deter_step: h, z and a must have deter, stoch*classes and action rows.");
     deter_step_with<void>(p, nullptr, h_prev, z_prev, a_prev, c);
   }
 
@@ -244,8 +242,6 @@ struct Rssm {
   template <class HP, class ZP, class AP, int B>
   static void deter_step(const Params& p, const Bf16& k, const Eigen::MatrixBase<HP>& h_prev,
                          const Eigen::MatrixBase<ZP>& z_prev, const Eigen::MatrixBase<AP>& a_prev, ImgCache<B>& c) {
-    static_assert(HP::RowsAtCompileTime == D && ZP::RowsAtCompileTime == SK && AP::RowsAtCompileTime == A,
-                  "Rssm::deter_step: h, z and a must have deter, stoch*classes and action rows.");
     deter_step_with<Bf16>(p, &k, h_prev, z_prev, a_prev, c);
   }
 
@@ -277,16 +273,12 @@ struct Rssm {
   template <class HH, class EE, int B>
   static void posterior(const Params& p, const Eigen::MatrixBase<HH>& h, const Eigen::MatrixBase<EE>& e,
                         ObsCache<B>& c) {
-    static_assert(HH::RowsAtCompileTime == D && EE::RowsAtCompileTime == E,
-                  "Rssm::posterior: h must have deter rows and e embed rows.");
     posterior_with<void>(p, nullptr, h, e, c);
   }
   /// posterior with the matrix products on k (packed from p by pack_bf16).
   template <class HH, class EE, int B>
   static void posterior(const Params& p, const Bf16& k, const Eigen::MatrixBase<HH>& h, const Eigen::MatrixBase<EE>& e,
                         ObsCache<B>& c) {
-    static_assert(HH::RowsAtCompileTime == D && EE::RowsAtCompileTime == E,
-                  "Rssm::posterior: h must have deter rows and e embed rows.");
     posterior_with<Bf16>(p, &k, h, e, c);
   }
 
@@ -311,6 +303,8 @@ struct Rssm {
   static void deter_step_with(const Params& p, const K* k, const Eigen::MatrixBase<HP>& h_prev,
                               const Eigen::MatrixBase<ZP>& z_prev, const Eigen::MatrixBase<AP>& a_prev,
                               ImgCache<B>& c) {
+    static_assert(HP::RowsAtCompileTime == D && ZP::RowsAtCompileTime == SK && AP::RowsAtCompileTime == A,
+                  "Rssm::deter_step: h, z and a must have deter, stoch*classes and action rows.");
     auto zin = c.zin.map();
     zin.template topRows<SK>() = z_prev;
     zin.template bottomRows<A>() = a_prev;
@@ -325,6 +319,8 @@ struct Rssm {
   template <class K, class HH, class EE, int B>
   static void posterior_with(const Params& p, const K* k, const Eigen::MatrixBase<HH>& h,
                              const Eigen::MatrixBase<EE>& e, ObsCache<B>& c) {
+    static_assert(HH::RowsAtCompileTime == D && EE::RowsAtCompileTime == E,
+                  "Rssm::posterior: h must have deter rows and e embed rows.");
     auto oin = c.oin.map();
     oin.template topRows<D>() = h;
     oin.template bottomRows<E>() = e;

@@ -192,13 +192,13 @@ class Bf16Matrix {
     for (int b = 0; b < blocks; ++b)
       for (int k = 0; k < Cols; ++k)
         for (int r = 0; r < 16 && b * 16 + r < Rows; ++r)
-          w_.get()[(static_cast<std::size_t>(b) * Cols + k) * 16 + r] = bf16_round(static_cast<float>(m(b * 16 + r, k)));
+          w_.get()[index(b * 16 + r, k)] = bf16_round(static_cast<float>(m(b * 16 + r, k)));
   }
 
   /// The stored (rounded) weight W(i, k), as a float.
   float at(int i, int k) const {
     PIG_CHECK(i >= 0 && i < Rows && k >= 0 && k < Cols, "Bf16Matrix::at: index out of range");
-    return bf16_to_float(w_.get()[(static_cast<std::size_t>(i / 16) * Cols + k) * 16 + i % 16]);
+    return bf16_to_float(w_.get()[index(i, k)]);
   }
 
   /// y = W x (accumulate: y += W x), column by column; x (Cols x B), y (Rows x B),
@@ -238,6 +238,9 @@ class Bf16Matrix {
   }
 
  private:
+  /// Where W(i, k) is stored (the layout of the file comment).
+  static std::size_t index(int i, int k) { return (static_cast<std::size_t>(i / 16) * Cols + k) * 16 + i % 16; }
+
   std::unique_ptr<std::uint16_t, detail::AlignedDelete> w_;
 };
 
