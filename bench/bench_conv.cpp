@@ -17,6 +17,7 @@
 #include "bench_util.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"
+#include "pig/nn/bf16_encoder.hpp"
 #include "pig/nn/conv2d.hpp"
 #include "pig/nn/conv_transpose2d.hpp"
 #include "pig/nn/image_decoder.hpp"
@@ -91,6 +92,13 @@ struct EncoderBench {
   void prepare() { Enc::prepare(p.set, ws.set); }
   void forward_prepared() { Enc::forward_prepared(p.set, img.set.x.map(), emb.set.x.map(), ws.set); }
   void backward() { Enc::backward(p.set, img.set.x.map(), ws.set, emb.set.dx.map(), g.set); }
+  /// nn::Weights::Bf16Conv's encoder: the bf16 kernels (made by pack_bf16) and their forward.
+  std::unique_ptr<pig::nn::Bf16ConvEncoder<Enc>::Data> bf16;
+  void pack_bf16() {
+    if (!bf16) bf16 = std::make_unique<pig::nn::Bf16ConvEncoder<Enc>::Data>();
+    pig::nn::Bf16ConvEncoder<Enc>::pack(p.set, *bf16, ws.set);
+  }
+  void forward_bf16() { pig::nn::Bf16ConvEncoder<Enc>::forward(p.set, *bf16, img.set.x.map(), emb.set.x.map(), ws.set); }
 };
 
 template <int B>
@@ -125,6 +133,14 @@ void BM_EncoderForwardPacked(benchmark::State& state) {
   pig::bench::run(state, 2 * EncoderMacs().forward * B, [&] { b->forward_prepared(); });
 }
 
+/// The same with every convolution product in bf16 (nn::Weights::Bf16Conv,
+/// nn/bf16_encoder.hpp), its kernels packed once before the loop.
+void BM_EncoderForwardBf16Conv(benchmark::State& state) {
+  auto b = std::make_unique<EncoderBench<1>>();
+  b->pack_bf16();
+  pig::bench::run(state, 2 * EncoderMacs().forward, [&] { b->forward_bf16(); });
+}
+
 template <int B>
 void BM_EncoderForwardBackward(benchmark::State& state) {
   auto b = std::make_unique<EncoderBench<B>>();
@@ -153,6 +169,7 @@ void BM_DecoderForwardBackward(benchmark::State& state) {
 
 BENCHMARK(BM_EncoderForward<1>)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_EncoderForwardPacked<1>)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_EncoderForwardBf16Conv)->Name("BM_EncoderForwardPacked<1>/bf16conv")->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_EncoderForward<256>)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EncoderForwardBackward<1>)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_EncoderForwardBackward<64>)->Unit(benchmark::kMillisecond);

@@ -12,6 +12,8 @@
 //                                        (the prior step run between frames)
 //   BM_Controller{Step,Latency}/Small/bf16  the same with nn::Weights::Bf16: the
 //                                        dense layers on bf16 copies of their weights
+//   BM_Controller{Step,Latency}/Small/bf16conv  the same with nn::Weights::Bf16Conv:
+//                                        also the encoder's convolutions as bf16 dot products
 //
 // Methods: safedreamer, pigdreamer, pig_norep, informed_dreamer, scaffolder
 // (its actor-critic update is both of its actor-critics: the target actor in
@@ -196,8 +198,12 @@ void controller_step(benchmark::State& state) {
 }
 void BM_ControllerStep_Small(benchmark::State& state) { controller_step<pig::nn::Weights::Float>(state); }
 void BM_ControllerStep_SmallBf16(benchmark::State& state) { controller_step<pig::nn::Weights::Bf16>(state); }
+void BM_ControllerStep_SmallBf16Conv(benchmark::State& state) { controller_step<pig::nn::Weights::Bf16Conv>(state); }
 BENCHMARK(BM_ControllerStep_Small)->Name("BM_ControllerStep/Small")->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ControllerStep_SmallBf16)->Name("BM_ControllerStep/Small/bf16")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ControllerStep_SmallBf16Conv)
+    ->Name("BM_ControllerStep/Small/bf16conv")
+    ->Unit(benchmark::kMicrosecond);
 
 /// The frame-to-action latency when the controller runs prepare() (the prior
 /// step, which needs no frame) between frames, as a control loop can while the
@@ -215,7 +221,11 @@ void controller_latency(benchmark::State& state) {
 }
 void BM_ControllerLatency_Small(benchmark::State& state) { controller_latency<pig::nn::Weights::Float>(state); }
 void BM_ControllerLatency_SmallBf16(benchmark::State& state) { controller_latency<pig::nn::Weights::Bf16>(state); }
+void BM_ControllerLatency_SmallBf16Conv(benchmark::State& state) { controller_latency<pig::nn::Weights::Bf16Conv>(state); }
 BENCHMARK(BM_ControllerLatency_Small)->Name("BM_ControllerLatency/Small")->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ControllerLatency_SmallBf16)->Name("BM_ControllerLatency/Small/bf16")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ControllerLatency_SmallBf16Conv)
+    ->Name("BM_ControllerLatency/Small/bf16conv")
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace

@@ -17,6 +17,9 @@
 //   BM_Policy{Step,Freeze}/Small/bf16  the same two for a Policy with
 //                                    nn::Weights::Bf16 (dense layers on bf16
 //                                    copies, made by freeze with the packing).
+//   BM_Policy{Step,Freeze}/Small/bf16conv  the same with nn::Weights::Bf16Conv
+//                                    (also the encoder's convolutions as bf16
+//                                    dot products; freeze packs their kernels).
 //   BM_*/Paper                       the same three at the Paper preset (pixels;
 //                                    imagination from all B·T = 1024 starts).
 //
@@ -238,6 +241,12 @@ void BM_PolicyStep_SmallBf16(benchmark::State& state) {
   policy_step<Cfg, PixelWM, pig::nn::Weights::Bf16>(state, F::policy_flops(F::encoder_macs().total, F::embed_size()));
 }
 BENCHMARK(BM_PolicyStep_SmallBf16)->Name("BM_PolicyStep/Small/bf16")->Unit(benchmark::kMicrosecond);
+void BM_PolicyStep_SmallBf16Conv(benchmark::State& state) {
+  using F = Flops<Cfg>;
+  policy_step<Cfg, PixelWM, pig::nn::Weights::Bf16Conv>(state,
+                                                        F::policy_flops(F::encoder_macs().total, F::embed_size()));
+}
+BENCHMARK(BM_PolicyStep_SmallBf16Conv)->Name("BM_PolicyStep/Small/bf16conv")->Unit(benchmark::kMicrosecond);
 
 // BM_PolicyStep/Small's rig: packing its own parameters again changes nothing.
 template <pig::nn::Weights Wt>
@@ -248,8 +257,10 @@ void policy_freeze(benchmark::State& state) {
 }
 void BM_PolicyFreeze_Small(benchmark::State& state) { policy_freeze<pig::nn::Weights::Float>(state); }
 void BM_PolicyFreeze_SmallBf16(benchmark::State& state) { policy_freeze<pig::nn::Weights::Bf16>(state); }
+void BM_PolicyFreeze_SmallBf16Conv(benchmark::State& state) { policy_freeze<pig::nn::Weights::Bf16Conv>(state); }
 BENCHMARK(BM_PolicyFreeze_Small)->Name("BM_PolicyFreeze/Small")->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_PolicyFreeze_SmallBf16)->Name("BM_PolicyFreeze/Small/bf16")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_PolicyFreeze_SmallBf16Conv)->Name("BM_PolicyFreeze/Small/bf16conv")->Unit(benchmark::kMicrosecond);
 
 void BM_PolicyStep_SmallLidar(benchmark::State& state) {
   using F = Flops<Cfg>;

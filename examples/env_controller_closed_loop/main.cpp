@@ -7,10 +7,11 @@
 // runs prepare() while the actuators act; this one runs it just before step()
 // and times the two apart.
 //
-//   example_env_controller_closed_loop POLICY.bin [TASK] [EPISODES] [small|tiny] [float|bf16]
+//   example_env_controller_closed_loop POLICY.bin [TASK] [EPISODES] [small|tiny] [float|bf16|bf16conv]
 //
 // bf16 runs the controller with nn::Weights::Bf16 (the dense layers on bf16
-// copies of their weights) on the same file.
+// copies of their weights) on the same file; bf16conv with nn::Weights::Bf16Conv
+// (also the image encoder's convolutions as bf16 dot products).
 //
 // deploy::Controller needs pig::pig only; this example links pig::env for the
 // simulator and its camera. The privileged vector is never read.
@@ -81,7 +82,7 @@ int run(const std::string& file, const std::string& task, int episodes) {
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: %s POLICY.bin [TASK] [EPISODES>0] [small|tiny] [float|bf16]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s POLICY.bin [TASK] [EPISODES>0] [small|tiny] [float|bf16|bf16conv]\n", argv[0]);
     return 2;
   }
   const std::string file = argv[1];
@@ -89,12 +90,16 @@ int main(int argc, char** argv) {
   const int episodes = argc > 3 ? std::atoi(argv[3]) : 3;
   const std::string preset = argc > 4 ? argv[4] : "small";
   const std::string weights = argc > 5 ? argv[5] : "float";
-  if (episodes <= 0 || (preset != "small" && preset != "tiny") || (weights != "float" && weights != "bf16")) {
-    std::fprintf(stderr, "usage: %s POLICY.bin [TASK] [EPISODES>0] [small|tiny] [float|bf16]\n", argv[0]);
+  const bool known_weights = weights == "float" || weights == "bf16" || weights == "bf16conv";
+  if (episodes <= 0 || (preset != "small" && preset != "tiny") || !known_weights) {
+    std::fprintf(stderr, "usage: %s POLICY.bin [TASK] [EPISODES>0] [small|tiny] [float|bf16|bf16conv]\n", argv[0]);
     return 2;
   }
   try {
     using W = pig::nn::Weights;
+    if (weights == "bf16conv")
+      return preset == "small" ? run<pig::model::Small, W::Bf16Conv>(file, task, episodes)
+                               : run<pig::model::Tiny, W::Bf16Conv>(file, task, episodes);
     if (weights == "bf16")
       return preset == "small" ? run<pig::model::Small, W::Bf16>(file, task, episodes)
                                : run<pig::model::Tiny, W::Bf16>(file, task, episodes);

@@ -13,6 +13,8 @@
 #include "pig/core/tensor_set.hpp"
 
 #include "pig/nn/activations.hpp"
+#include "pig/nn/bf16_dot.hpp"
+#include "pig/nn/bf16_encoder.hpp"
 #include "pig/nn/bf16_layers.hpp"
 #include "pig/nn/bf16_matrix.hpp"
 #include "pig/nn/conv2d.hpp"

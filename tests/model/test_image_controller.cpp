@@ -4,8 +4,9 @@
 // must still give the actions of the training-time policy, which packs them on
 // every call; an edit through params() must reach the next step. The agents
 // pack once per update: after train() their next step acts on the new kernels.
-// A bf16 controller (nn::Weights::Bf16) gives a bf16 policy's actions bit for
-// bit and stays within the weights' rounding of the float controller.
+// A bf16 controller (nn::Weights::Bf16, and Bf16Conv with the encoder's
+// convolutions in bf16 as well) gives a policy of the same weights' actions
+// bit for bit and stays within the rounding of the float controller.
 
 #include <doctest/doctest.h>
 
@@ -105,10 +106,16 @@ TEST_CASE("image controller: packed-once kernels give the training-time policy's
   std::remove(path.c_str());
 }
 
-TEST_CASE("bf16 controller: a bf16 policy's actions bit for bit, the float controller's within rounding") {
-  using CtlB = pig::deploy::Controller<Cfg, pig::model::ImageCodec, pig::nn::Weights::Bf16>;
-  using PolB = pig::agent::Policy<WM, Ctl::Actor, 1, pig::nn::Weights::Bf16>;
-  const std::string path = std::string(PIG_TEST_DATA_DIR) + "/image_policy_bf16.bin";
+/// A controller of weights Wt against a Policy of the same Wt (bit for bit,
+/// the embedding included) and against the float controller (within the
+/// weights' relative rounding of at most 2^-8; Bf16Conv also rounds the
+/// encoder's image side, which changes the embedding: on this random policy
+/// not the sampled or modal categorical state, so not h or the actions).
+template <pig::nn::Weights Wt>
+void check_bf16_controller(const std::string& file) {
+  using CtlB = pig::deploy::Controller<Cfg, pig::model::ImageCodec, Wt>;
+  using PolB = pig::agent::Policy<WM, Ctl::Actor, 1, Wt>;
+  const std::string path = std::string(PIG_TEST_DATA_DIR) + "/" + file;
   pig::Bound<WM::Params> wm;
   pig::Bound<Ctl::Actor::Params> actor;
   init_and_save(path, 47, wm, actor);
@@ -117,11 +124,12 @@ TEST_CASE("bf16 controller: a bf16 policy's actions bit for bit, the float contr
     CAPTURE(sample);
     CtlB ctl(path, {sample, 3});
     Ctl ctl_f(path, {sample, 3});
+    pig::deploy::Controller<Cfg, pig::model::ImageCodec, pig::nn::Weights::Bf16> ctl_b(path, {sample, 3});
     PolB pol;
     pig::Rng r(3);
     std::vector<std::uint8_t> frame(kFrame);
     std::size_t allocs = 0;
-    double worst_action = 0, worst_h = 0;
+    double worst_action = 0, worst_h = 0, worst_embed_vs_bf16 = 0;
     for (int t = 0; t < 12; ++t) {
       CAPTURE(t);
       frame_at(t, frame.data());
@@ -134,18 +142,24 @@ TEST_CASE("bf16 controller: a bf16 policy's actions bit for bit, the float contr
       if (t > 0) allocs += scope.count();
       for (int i = 0; i < WM::A; ++i) REQUIRE(c[i] == a[i]);
       REQUIRE(ctl.state().h.map() == pol.work().h.map());
+      REQUIRE(ctl.state().embed.map() == pol.work().embed.map());
       const float* f = ctl_f.step(frame.data());
       for (int i = 0; i < WM::A; ++i) worst_action = std::max(worst_action, double(std::abs(c[i] - f[i])));
       worst_h = std::max(worst_h, double((ctl.state().h.map() - ctl_f.state().h.map()).cwiseAbs().maxCoeff()));
+      ctl_b.step(frame.data());
+      worst_embed_vs_bf16 = std::max(
+          worst_embed_vs_bf16, double((ctl.state().embed.map() - ctl_b.state().embed.map()).cwiseAbs().maxCoeff()));
     }
     CHECK(allocs == 0);
-    // The weights' relative rounding is at most 2^-8: the two controllers
-    // stay close over the episode, yet the bf16 one is not the float one.
+    // The two controllers stay close over the episode, yet the bf16 one is
+    // not the float one; only Bf16Conv's encoder differs from Bf16's.
     CAPTURE(worst_action);
     CAPTURE(worst_h);
+    CAPTURE(worst_embed_vs_bf16);
     CHECK(worst_h > 0);
     CHECK(worst_h < 0.02);
     CHECK(worst_action < 0.02);
+    CHECK((worst_embed_vs_bf16 > 0) == (Wt == pig::nn::Weights::Bf16Conv));
 
     // An edit of an actor weight through params(): the next step makes the
     // copies again (a stale copy would keep the old action).
@@ -173,6 +187,14 @@ TEST_CASE("bf16 controller: a bf16 policy's actions bit for bit, the float contr
     for (int i = 0; i < 16; ++i) w_pol[i] = kept[i];  // exactly: the next pass loads the file's weights
   }
   std::remove(path.c_str());
+}
+
+TEST_CASE("bf16 controller: a bf16 policy's actions bit for bit, the float controller's within rounding") {
+  check_bf16_controller<pig::nn::Weights::Bf16>("image_policy_bf16.bin");
+}
+
+TEST_CASE("bf16conv controller: a bf16conv policy's actions bit for bit, the float controller's within rounding") {
+  check_bf16_controller<pig::nn::Weights::Bf16Conv>("image_policy_bf16conv.bin");
 }
 
 TEST_CASE("image agent: act packs the encoder once per update and acts on the current parameters") {

@@ -3,7 +3,10 @@
 // the rounding against hand-worked bit patterns; every product kernel the CPU
 // has against the portable one, bit for bit; the product against a double sum
 // over the rounded weights; the packed Dense, GRU and MLP head against the
-// float layers holding the rounded weights.
+// float layers holding the rounded weights. The bf16 dot product of
+// nn::Weights::Bf16Conv (nn/bf16_dot.hpp): hand-worked sums that show its
+// order and its flushes, every kernel against the portable one bit for bit,
+// against a double sum; the bf16 encoder against the float one.
 
 #include <doctest/doctest.h>
 
@@ -14,8 +17,11 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "nn_test_util.hpp"
+#include "pig/nn/bf16_dot.hpp"
+#include "pig/nn/bf16_encoder.hpp"
 #include "pig/nn/bf16_layers.hpp"
 #include "pig/nn/bf16_matrix.hpp"
 
@@ -101,6 +107,76 @@ void check_product() {
     }
   }
 }
+
+using pig::nn::Bf16DotKernel;
+
+/// Y = W X through Bf16Panels for W (M x K) and X (K x N) given as floats
+/// exactly representable in bf16, with `kernel`.
+template <int M, int K>
+std::vector<float> dot_product(const std::vector<float>& w, const std::vector<float>& x, int n, Bf16DotKernel kernel) {
+  Eigen::Matrix<float, M, K> wm;
+  for (int i = 0; i < M; ++i)
+    for (int k = 0; k < K; ++k) wm(i, k) = w[static_cast<std::size_t>(k) * M + i];
+  pig::nn::Bf16Panels<M, K> panels;
+  panels.pack(wm);
+  std::vector<std::uint16_t> xb(x.size());
+  pig::nn::bf16_round_into(x.data(), xb.data(), static_cast<std::ptrdiff_t>(x.size()));
+  std::vector<float> y(static_cast<std::size_t>(M) * n, std::numeric_limits<float>::quiet_NaN());
+  panels.product(xb.data(), K, y.data(), M, n, kernel);
+  return y;
+}
+
+/// Every dot kernel the CPU has gives the portable kernel's bits, on random
+/// operands with subnormal and zero entries mixed in; the portable sum is
+/// within float rounding of a double sum over the rounded operands.
+template <int M, int K>
+void check_dot(int n) {
+  CAPTURE(M);
+  CAPTURE(K);
+  CAPTURE(n);
+  pig::Rng rng(M * 7919 + K * 31 + n);
+  std::vector<float> w(static_cast<std::size_t>(M) * K), x(static_cast<std::size_t>(K) * n);
+  auto draw = [&](std::vector<float>& v) {
+    for (float& f : v) {
+      const double u = rng.uniform();
+      f = u < 0.05 ? 0.0f : u < 0.1 ? float(rng.uniform(-1, 1)) * 1e-39f : float(rng.uniform(-2, 2));
+      f = bf16_to_float(bf16_round(f));
+    }
+  };
+  draw(w);
+  draw(x);
+  const auto ref = dot_product<M, K>(w, x, n, Bf16DotKernel::Portable);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < M; ++i) {
+      double s = 0, mag = 0;
+      for (int k = 0; k < K; ++k) {
+        const double a = std::abs(w[static_cast<std::size_t>(k) * M + i]) < 1e-37f ? 0.0 : w[static_cast<std::size_t>(k) * M + i];
+        const double b = std::abs(x[static_cast<std::size_t>(j) * K + k]) < 1e-37f ? 0.0 : x[static_cast<std::size_t>(j) * K + k];
+        s += a * b;
+        mag += std::abs(a * b);
+      }
+      REQUIRE(std::abs(double(ref[static_cast<std::size_t>(j) * M + i]) - s) <= (K + 1) * std::ldexp(mag, -24));
+    }
+  if (pig::nn::detail::bf16_dot_available(Bf16DotKernel::Avx512Bf16)) {
+    const auto y = dot_product<M, K>(w, x, n, Bf16DotKernel::Avx512Bf16);
+    CHECK(std::memcmp(y.data(), ref.data(), sizeof(float) * y.size()) == 0);
+  }
+}
+
+/// The bf16conv encoder test's images and outputs.
+template <class Enc>
+struct EncoderIO {
+  using Scalar = float;
+  pig::Tensor<float, Enc::in_size, 2> img;
+  pig::Tensor<float, Enc::out_size, 2> e, eb, ep;
+  template <class F>
+  void each(F&& f) {
+    f("img", img);
+    f("e", e);
+    f("eb", eb);
+    f("ep", ep);
+  }
+};
 
 }  // namespace
 
@@ -202,6 +278,79 @@ TEST_CASE("bf16: packed Dense, GRU and MLP head give the float layers' output on
     L::forward(p->set, x.map(), yf.map(), c->set);
     CHECK(close(y.map(), yr.map(), 1e-5));
     CHECK(!(y.map() == yf.map()));
+  }
+}
+
+
+TEST_CASE("bf16 dot: the sum's order and flushes, worked by hand, in every kernel") {
+  std::vector<Bf16DotKernel> kernels{Bf16DotKernel::Portable};
+  if (pig::nn::detail::bf16_dot_available(Bf16DotKernel::Avx512Bf16)) kernels.push_back(Bf16DotKernel::Avx512Bf16);
+  const float big = std::ldexp(1.0f, 24);
+  for (Bf16DotKernel k : kernels) {
+    CAPTURE(static_cast<int>(k));
+    // W = (1 1 1 1), X = (1, 2^24, 1, -2^24): odd depth first in each pair,
+    // 2^24 + 1 rounds to 2^24 (a tie, to even): 2^24, 2^24, 0, then 1. The
+    // exact sum is 2, and taking the even depth first gives 0.
+    CHECK(dot_product<1, 4>({1, 1, 1, 1}, {1, big, 1, -big}, 1, k)[0] == 1.0f);
+    // 2^-70 * 2^-70 = 2^-140 is subnormal in float: flushed to a zero of its sign.
+    const float tiny = std::ldexp(1.0f, -70);
+    const float pz = dot_product<1, 2>({tiny, 0}, {tiny, 0}, 1, k)[0];
+    const float nz = dot_product<1, 2>({-tiny, 0}, {tiny, 0}, 1, k)[0];
+    CHECK(pz == 0.0f);
+    CHECK(!std::signbit(pz));
+    CHECK(nz == 0.0f);
+    CHECK(std::signbit(nz));
+    // A bf16 subnormal (2^-133) is read as zero: 2^-133 * 2^100 would be 2^-33.
+    CHECK(dot_product<1, 2>({std::ldexp(1.0f, -133), 0}, {std::ldexp(1.0f, 100), 0}, 1, k)[0] == 0.0f);
+    // A partial last panel (17 rows) and a column tail (3 of 12): y(i, j) = x(0, j) + x(1, j).
+    const auto y = dot_product<17, 2>(std::vector<float>(34, 1.0f), {1, 2, 3, 4, 5, 6}, 3, k);
+    for (int j = 0; j < 3; ++j)
+      for (int i = 0; i < 17; ++i) CHECK(y[static_cast<std::size_t>(j) * 17 + i] == float(4 * j + 3));
+  }
+}
+
+TEST_CASE("bf16 dot: every kernel the CPU has gives the portable kernel's bits") {
+  check_dot<16, 48>(29);   // the first encoder stage's shape, a column tail of 5 (and of 1 by 12)
+  check_dot<32, 64>(13);   // two panels by 6 columns, a tail of 1
+  check_dot<64, 128>(4);   // four panels by 4 columns
+  check_dot<40, 18>(7);    // a partial last panel
+  check_dot<128, 256>(3);  // four panels, a column tail
+}
+
+TEST_CASE("bf16conv encoder: within the bf16 rounding of the float encoder, the same bits in every kernel") {
+  // 16x16x3 -> 8x8x8 (im2col) -> 4x4x16 (Winograd, 4 tiles): both forms.
+  using Enc = pig::nn::ImageEncoder<float, 8, 16, 3>;
+  using BE = pig::nn::Bf16ConvEncoder<Enc>;
+  static_assert(!BE::winograd<0> && BE::winograd<1>, "the test needs a stage of each form");
+  using IO = EncoderIO<Enc>;
+  pig::Rng rng(5);
+  auto p = std::make_unique<pig::Bound<Enc::Params>>();
+  Enc::init(p->set, rng);
+  // Norm scales and biases away from 1 and 0, so that a norm read from the wrong stage shows.
+  pig::for_each_tensor(p->set, [&](const std::string& name, auto& t) {
+    if (name.find("norm") != std::string::npos)
+      for (int i = 0; i < t.size; ++i) t.data[i] += float(rng.uniform(-0.5, 0.5));
+  });
+  auto io = std::make_unique<pig::Bound<IO>>();
+  fill_uniform(io->set.img, rng, 0, 1);
+  auto ws = std::make_unique<pig::Bound<Enc::Workspace<2>>>();
+  Enc::forward(p->set, io->set.img.map(), io->set.e.map(), ws->set);
+  auto d = std::make_unique<BE::Data>();
+  BE::pack(p->set, *d, ws->set);
+  BE::forward(p->set, *d, io->set.img.map(), io->set.eb.map(), ws->set, Bf16DotKernel::Portable);
+  const double worst = (io->set.eb.map() - io->set.e.map()).cwiseAbs().maxCoeff();
+  const double mean = (io->set.eb.map() - io->set.e.map()).cwiseAbs().mean();
+  CAPTURE(worst);
+  CAPTURE(mean);
+  // Two stages of operands rounded to 8 bits (relative 2^-9), each followed
+  // by a norm of O(1) outputs: close to the float encoder, and not it.
+  CHECK(mean > 0);
+  CHECK(mean < 0.01);
+  CHECK(worst < 0.05);
+  // The AVX512_BF16 kernel gives the portable kernel's encoder, bit for bit.
+  if (pig::nn::detail::bf16_dot_available(Bf16DotKernel::Avx512Bf16)) {
+    BE::forward(p->set, *d, io->set.img.map(), io->set.ep.map(), ws->set, Bf16DotKernel::Avx512Bf16);
+    CHECK(std::memcmp(io->set.ep.data, io->set.eb.data, sizeof(float) * io->set.eb.size) == 0);
   }
 }
 

@@ -23,6 +23,10 @@
 /// The actions then differ from the float policy's by the weights' rounding
 /// (tests/model/test_image_controller.cpp bounds how much), and a bf16
 /// controller (deploy/controller.hpp) gives a bf16 policy's actions bit for bit.
+/// Wt = nn::Weights::Bf16Conv also runs the image encoder's convolutions as
+/// bf16 dot products (nn/bf16_encoder.hpp), their image side rounded to bf16
+/// as well: the encoder is most of a step and bound by arithmetic, which
+/// VDPBF16PS doubles; freeze() packs its bf16 kernels instead of the float ones.
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -36,6 +40,7 @@
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"
 #include "pig/dist/normal_head.hpp"
+#include "pig/nn/bf16_encoder.hpp"
 #include "pig/nn/bf16_layers.hpp"
 
 namespace pig::agent {
@@ -108,11 +113,15 @@ void act_from_posterior(const typename Actor::Params& actor, Work& w, Rng& rng, 
 template <class WM, class Actor, int W = 1, nn::Weights Wt = nn::Weights::Float>
 class Policy {
  public:
-  static constexpr bool bf16 = Wt == nn::Weights::Bf16;
+  static constexpr bool bf16 = Wt != nn::Weights::Float;  ///< the dense layers on bf16 copies
+  static constexpr bool conv_bf16 = Wt == nn::Weights::Bf16Conv;  ///< and the encoder's convolutions
   using S = typename WM::S;
   static constexpr int D = WM::D, SK = WM::SK, F = WM::F, A = WM::A, E = WM::E, Obs = WM::Obs;
   using R = typename WM::R;
   using Codec = typename WM::Codec;
+  using ConvBf16 = nn::Bf16ConvEncoder<typename Codec::Enc>;
+  static_assert(!conv_bf16 || ConvBf16::applies,
+                "Policy: Weights::Bf16Conv needs a float image encoder; a vector observation's policy takes Bf16.");
   using Normal = NormalHead<S, A, W>;
 
   struct Work {
@@ -154,6 +163,7 @@ class Policy {
   struct Bf16Kernels {
     typename R::Bf16 rssm;
     typename nn::Bf16Packed<Actor>::Data actor;
+    typename ConvBf16::Data conv;  // Bf16Conv only (empty otherwise)
   };
 
   Policy() : work_(std::make_unique<Bound<Work>>()) {
@@ -227,7 +237,10 @@ class Policy {
   /// whenever enc changes: act_frozen reads the packed copy, not enc's kernels.
   /// A Bf16 policy's dense copies are left as they are: freeze() makes both.
   void freeze_encoder(const typename Codec::Enc::Params& enc) {
-    Codec::prepare_enc(enc, work_->set.enc);
+    if constexpr (conv_bf16)
+      ConvBf16::pack(enc, kernels_->conv, work_->set.enc.ws);
+    else
+      Codec::prepare_enc(enc, work_->set.enc);
     packed_ = false;  // any encoder's kernels: act_packed_once packs its own
   }
 
@@ -281,7 +294,10 @@ class Policy {
                        const typename Actor::Params& actor, Rng& rng, bool sample, float* actions) {
     Work& w = work_->set;
     PIG_CHECK(all_finite(w.obs.map()), "Policy::act: the observation holds NaN or Inf");
-    if constexpr (Frozen)
+    if constexpr (conv_bf16) {
+      static_assert(Frozen, "a Bf16Conv policy encodes with the kernels of its last freeze");
+      ConvBf16::forward(enc, kernels_->conv, w.obs.map(), w.embed.map(), w.enc.ws);
+    } else if constexpr (Frozen)
       Codec::encode_enc_prepared(enc, w.obs.map(), w.embed.map(), w.enc);
     else
       Codec::encode_enc(enc, w.obs.map(), w.embed.map(), w.enc);

@@ -30,9 +30,13 @@
 
 namespace pig::nn {
 
-/// How the acting path stores its dense weights: as trained (float), or
-/// rounded to bfloat16 at freeze time (half the bytes streamed per step).
-enum class Weights { Float, Bf16 };
+/// How the acting path stores its weights: as trained (Float); the dense
+/// layers' weights rounded to bfloat16 at freeze time, half the bytes
+/// streamed per step (Bf16); or Bf16 and also the image encoder's
+/// convolutions as bf16 dot products, their image side rounded to bf16 too
+/// (Bf16Conv, nn/bf16_encoder.hpp: fast on CPUs with AVX512_BF16, the same
+/// bits and much slower elsewhere).
+enum class Weights { Float, Bf16, Bf16Conv };
 
 /// Layers with no weight matrix (norms, activations) run as they are.
 template <class L>

@@ -189,10 +189,14 @@ class Bf16Matrix {
   void pack(const Eigen::MatrixBase<M>& m) {
     static_assert(int(M::RowsAtCompileTime) == Rows && int(M::ColsAtCompileTime) == Cols,
                   "Bf16Matrix::pack: the matrix must be Rows x Cols.");
+    // The offset is written out rather than index(): with the division and
+    // remainder of index() in the inner loop GCC 12 leaves the loop scalar,
+    // and a Small policy's freeze took 4.2-5.1 ms instead of 0.35.
     for (int b = 0; b < blocks; ++b)
-      for (int k = 0; k < Cols; ++k)
-        for (int r = 0; r < 16 && b * 16 + r < Rows; ++r)
-          w_.get()[index(b * 16 + r, k)] = bf16_round(static_cast<float>(m(b * 16 + r, k)));
+      for (int k = 0; k < Cols; ++k) {
+        std::uint16_t* dst = w_.get() + (static_cast<std::size_t>(b) * Cols + k) * 16;
+        for (int r = 0; r < 16 && b * 16 + r < Rows; ++r) dst[r] = bf16_round(static_cast<float>(m(b * 16 + r, k)));
+      }
   }
 
   /// The stored (rounded) weight W(i, k), as a float.

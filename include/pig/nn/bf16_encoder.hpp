@@ -1,0 +1,175 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// Bf16ConvEncoder<Enc>: ImageEncoder's forward (nn/image_encoder.hpp) with
+/// every convolution product on bf16 (nn/bf16_dot.hpp), for the acting path
+/// that nn::Weights::Bf16Conv selects (agent/policy.hpp, deploy/controller.hpp).
+///
+///     Data                     the stages' kernels in bf16 and the bf16
+///                              scratch of one image; allocated once
+///     pack(p, d, ws)           rounds p's kernels into d (a Winograd stage's
+///                              9 point kernels after transforming in float)
+///     forward(p, d, img, e, ws) e = encoder(img), image by image
+///
+/// Each stage takes the form the float encoder takes at batch 1
+/// (Conv2D::winograd<1>: im2col on the 3-channel first stage, the Winograd
+/// F(2x2, 2x2) form on the others). What is rounded to bf16: the kernels (or
+/// their Winograd transforms), and the product's image side: the stage input
+/// before im2col (the pixels shifted by -0.5 on the first stage), or the
+/// Winograd-transformed tiles. The transforms, the products' sums, the norms
+/// and SiLU stay float, in the float encoder's code, on ws's float buffers.
+///
+/// Only forward exists: nothing trains through the copies.
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <tuple>
+#include <type_traits>
+#include <utility>
+#include <vector>
+
+#include "pig/nn/bf16_dot.hpp"
+#include "pig/nn/conv2d.hpp"
+#include "pig/nn/image_encoder.hpp"
+
+namespace pig::nn {
+
+/// Encoders without convolutions (a vector codec's MLP) have no bf16 form.
+template <class Enc>
+struct Bf16ConvEncoder {
+  static constexpr bool applies = false;
+  struct Data {};
+};
+
+template <int Depth, int Size, int Cin, int MinRes, ConvAlgo Algo>
+struct Bf16ConvEncoder<ImageEncoder<float, Depth, Size, Cin, MinRes, Algo>> {
+  static constexpr bool applies = true;
+  using Enc = ImageEncoder<float, Depth, Size, Cin, MinRes, Algo>;
+  static constexpr int num_stages = Enc::num_stages;
+  template <int I>
+  using Conv = typename Enc::template Stage<I>::Conv;
+  template <int I>
+  static constexpr bool winograd = Conv<I>::template winograd<1>;
+
+  /// Stage I's kernels: the (Cout x 16 Cin) kernel, or its 9 Winograd point kernels (Cout x 4 Cin).
+  template <int I>
+  using StageKernels = std::conditional_t<winograd<I>, std::array<Bf16Panels<Conv<I>::out_channels, 4 * Conv<I>::in_channels>, 9>,
+                                          Bf16Panels<Conv<I>::out_channels, Conv<I>::K>>;
+
+ private:
+  template <class Seq>
+  struct Tuple;
+  template <int... I>
+  struct Tuple<std::integer_sequence<int, I...>> {
+    using type = std::tuple<StageKernels<I>...>;
+  };
+
+  /// bf16 scalars of stage I's image side: the transformed tiles, or the
+  /// input image and its patch matrix.
+  template <int I>
+  static constexpr std::size_t side_size() {
+    using C = Conv<I>;
+    if constexpr (winograd<I>)
+      return static_cast<std::size_t>(C::Wino::v_per_image);
+    else
+      return static_cast<std::size_t>(C::K) * C::P;
+  }
+  template <int I>
+  static constexpr std::size_t input_size() {
+    return winograd<I> ? 0 : static_cast<std::size_t>(Conv<I>::in_size);
+  }
+  template <int... I>
+  static constexpr std::size_t max_of(std::integer_sequence<int, I...>, bool side) {
+    std::size_t m = 0;
+    ((m = std::max(m, side ? side_size<I>() : input_size<I>())), ...);
+    return m;
+  }
+  using Stages = std::make_integer_sequence<int, num_stages>;
+
+ public:
+  struct Data {
+    typename Tuple<Stages>::type stages;
+    std::vector<std::uint16_t> side = std::vector<std::uint16_t>(max_of(Stages{}, true));
+    std::vector<std::uint16_t> input = std::vector<std::uint16_t>(std::max<std::size_t>(max_of(Stages{}, false), 1));
+    template <int I>
+    StageKernels<I>& stage() { return std::get<I>(stages); }
+    template <int I>
+    const StageKernels<I>& stage() const { return std::get<I>(stages); }
+  };
+
+  /// Rounds every stage's kernel of p into d; ws's float Winograd scratch
+  /// holds each transformed kernel on the way.
+  template <int B>
+  static void pack(const typename Enc::Params& p, Data& d, typename Enc::template Workspace<B>& ws) {
+    detail::static_for<0, num_stages>([&](auto i_) {
+      constexpr int I = decltype(i_)::value;
+      using C = Conv<I>;
+      const auto& w = p.template stage<I>().conv.w;
+      if constexpr (winograd<I>) {
+        static_assert(C::template winograd<B>, "Bf16ConvEncoder: a Winograd stage at batch 1 is one at batch B.");
+        float* u = ws.template stage<I>().conv.u.data;
+        C::Wino::transform_kernel(w.map(), u);
+        constexpr int Cf = C::out_channels, C4 = 4 * C::in_channels;
+        for (int xi = 0; xi < 9; ++xi)
+          d.template stage<I>()[xi].pack(Eigen::Map<const Eigen::Matrix<float, Cf, C4>>(u + xi * std::ptrdiff_t(Cf) * C4));
+      } else {
+        d.template stage<I>().pack(w.map());
+      }
+    });
+  }
+
+  /// e = encoder(img) with the kernels of the last pack; p supplies the
+  /// norms only. img: (in_size x B) in [0, 1]; e: (out_size x B), overwritten.
+  template <class X, class E, int B>
+  static void forward(const typename Enc::Params& p, Data& d, const Eigen::MatrixBase<X>& img,
+                      const Eigen::MatrixBase<E>& e_, typename Enc::template Workspace<B>& ws,
+                      Bf16DotKernel kernel = detail::bf16_dot_best()) {
+    static_assert(X::RowsAtCompileTime == Enc::in_size && E::RowsAtCompileTime == Enc::out_size,
+                  "Bf16ConvEncoder::forward: img must have in_size rows and e out_size rows.");
+    static_assert(X::ColsAtCompileTime == B && E::ColsAtCompileTime == B,
+                  "Bf16ConvEncoder::forward: img, e and the workspace must have the same batch.");
+    E& e = out(e_);
+    for (int n = 0; n < B; ++n) {
+      detail::static_for<0, num_stages>([&](auto i_) {
+        constexpr int I = decltype(i_)::value;
+        using St = typename Enc::template Stage<I>;
+        using C = Conv<I>;
+        constexpr int Co = C::out_channels, P = C::P;
+        auto& w = ws.template stage<I>();
+        float* z = w.xhat.map().col(n).data();
+        const float* x = nullptr;  // the stage's float input (stages after the first)
+        if constexpr (I > 0) x = ws.template stage<I - 1>().y.map().col(n).data();
+        if constexpr (winograd<I>) {
+          using Wn = typename C::Wino;
+          constexpr int C4 = 4 * C::in_channels, T = Wn::T;
+          Wn::template transform_input<1>(x, 0, w.conv.v.data);
+          bf16_round_into(w.conv.v.data, d.side.data(), Wn::v_per_image);
+          for (int xi = 0; xi < 9; ++xi)
+            d.template stage<I>()[xi].product(d.side.data() + xi * std::ptrdiff_t(C4) * T, C4,
+                                              w.conv.m.data + xi * std::ptrdiff_t(Co) * T, Co, T, kernel);
+          Wn::template transform_output<1, false>(w.conv.m.data, z, 0);
+        } else {
+          if constexpr (I == 0) {
+            for (int i = 0; i < Enc::in_size; ++i) d.input[i] = bf16_round(static_cast<float>(img(i, n)) - 0.5f);
+          } else {
+            bf16_round_into(x, d.input.data(), C::in_size);
+          }
+          detail::K4S2Patches<std::uint16_t, St::size, St::size, C::in_channels>::im2col(d.input.data(),
+                                                                                        d.side.data());
+          d.template stage<I>().product(d.side.data(), C::K, z, Co, P, kernel);
+        }
+        const auto zc = detail::view_as_mut<Co, P>(w.xhat.map().template middleCols<1>(n));
+        const auto r = detail::view_as_mut<P, 1>(w.rstd.map().template middleCols<1>(n));
+        if constexpr (I + 1 == num_stages)
+          St::Norm::forward_cols(p.template stage<I>().norm, zc, zc, r,
+                                 detail::view_as_mut<Co, P>(e.template middleCols<1>(n)));
+        else
+          St::Norm::forward_cols(p.template stage<I>().norm, zc, zc, r,
+                                 detail::view_as_mut<Co, P>(w.y.map().template middleCols<1>(n)));
+      });
+    }
+  }
+};
+
+}  // namespace pig::nn
