@@ -58,7 +58,9 @@ struct ControllerOptions {
 /// Wt = nn::Weights::Bf16 steps on bf16 copies of the dense layers' weights,
 /// made once per load (agent/policy.hpp): the same files, half the bytes per
 /// step for those layers, actions within the weights' rounding of the float
-/// controller's and bit for bit those of a bf16 Policy.
+/// controller's and bit for bit those of a bf16 Policy. Wt = nn::Weights::Bf16Conv
+/// also runs the image encoder's convolutions as bf16 dot products
+/// (nn/bf16_encoder.hpp), its bf16 kernels packed at the same time.
 template <class Cfg, template <class, int> class CodecT = model::ImageCodec, nn::Weights Wt = nn::Weights::Float>
 class Controller {
  public:
