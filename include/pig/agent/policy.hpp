@@ -163,7 +163,8 @@ class Policy {
   struct Bf16Kernels {
     typename R::Bf16 rssm;
     typename nn::Bf16Packed<Actor>::Data actor;
-    typename ConvBf16::Data conv;  // Bf16Conv only (empty otherwise)
+    // The encoder's bf16 kernels: Bf16Conv only (an empty struct for Bf16).
+    typename std::conditional_t<conv_bf16, ConvBf16, nn::Bf16ConvEncoder<void>>::Data conv;
   };
 
   Policy() : work_(std::make_unique<Bound<Work>>()) {
