@@ -146,12 +146,14 @@ void check_dot(int n) {
   draw(w);
   draw(x);
   const auto ref = dot_product<M, K>(w, x, n, Bf16DotKernel::Portable);
+  // The instruction reads subnormal operands as zero.
+  auto operand = [](float f) { return std::abs(f) < std::numeric_limits<float>::min() ? 0.0 : double(f); };
   for (int j = 0; j < n; ++j)
     for (int i = 0; i < M; ++i) {
       double s = 0, mag = 0;
       for (int k = 0; k < K; ++k) {
-        const double a = std::abs(w[static_cast<std::size_t>(k) * M + i]) < 1e-37f ? 0.0 : w[static_cast<std::size_t>(k) * M + i];
-        const double b = std::abs(x[static_cast<std::size_t>(j) * K + k]) < 1e-37f ? 0.0 : x[static_cast<std::size_t>(j) * K + k];
+        const double a = operand(w[static_cast<std::size_t>(k) * M + i]);
+        const double b = operand(x[static_cast<std::size_t>(j) * K + k]);
         s += a * b;
         mag += std::abs(a * b);
       }

@@ -77,13 +77,12 @@ inline float bf16_dot_step(float s, std::uint32_t w, std::uint32_t x) {
   return bf16_dot_ftz(std::fma(bf16_dot_in(w & 0xffffu), bf16_dot_in(x & 0xffffu), s));
 }
 
-/// Y (rows x cols of panel group w) = W X. w: `panels` consecutive panels of
-/// `pairs` pairs; x: column j at x + j * ldx (bf16); y: column j at
-/// y + j * ldy; rows: the valid rows of the group (<= 16 panels).
-inline void bf16_dot_portable(const std::uint32_t* w, int panels, int pairs, const std::uint16_t* x, int ldx,
-                              float* y, int ldy, int rows, int cols) {
+/// Y (rows x cols) = W X. w: the panels of `pairs` pairs holding the rows;
+/// x: column j at x + j * ldx (bf16); y: column j at y + j * ldy.
+inline void bf16_dot_portable(const std::uint32_t* w, int pairs, const std::uint16_t* x, int ldx, float* y, int ldy,
+                              int rows, int cols) {
   for (int j = 0; j < cols; ++j)
-    for (int i = 0; i < rows && i < 16 * panels; ++i) {
+    for (int i = 0; i < rows; ++i) {
       const std::uint32_t* wr = w + static_cast<std::ptrdiff_t>(i / 16) * pairs * 16 + i % 16;
       const std::uint16_t* xc = x + static_cast<std::ptrdiff_t>(j) * ldx;
       float s = 0.0f;
@@ -132,13 +131,11 @@ inline void bf16_dot_tail(const std::uint32_t* w, int pairs, const std::uint16_t
 template <int R, int NC>
 inline void bf16_dot_group(const std::uint32_t* w, int pairs, const std::uint16_t* x, int ldx, float* y, int ldy,
                            int rows, int cols) {
+  auto xj = [&](int j) { return x + static_cast<std::ptrdiff_t>(j) * ldx; };
+  auto yj = [&](int j) { return y + static_cast<std::ptrdiff_t>(j) * ldy; };
   int j = 0;
-  for (; j + NC <= cols; j += NC)
-    bf16_dot_tile<R, NC>(w, pairs, x + static_cast<std::ptrdiff_t>(j) * ldx, ldx, y + static_cast<std::ptrdiff_t>(j) * ldy,
-                         ldy, rows);
-  if (j < cols)
-    bf16_dot_tail<R, NC>(w, pairs, x + static_cast<std::ptrdiff_t>(j) * ldx, ldx, y + static_cast<std::ptrdiff_t>(j) * ldy,
-                         ldy, rows, cols - j);
+  for (; j + NC <= cols; j += NC) bf16_dot_tile<R, NC>(w, pairs, xj(j), ldx, yj(j), ldy, rows);
+  if (j < cols) bf16_dot_tail<R, NC>(w, pairs, xj(j), ldx, yj(j), ldy, rows, cols - j);
 }
 #endif
 
@@ -154,10 +151,6 @@ inline Bf16DotKernel bf16_dot_best() {
       bf16_dot_available(Bf16DotKernel::Avx512Bf16) ? Bf16DotKernel::Avx512Bf16 : Bf16DotKernel::Portable;
   return best;
 }
-
-struct AlignedDeleteWords {
-  void operator()(std::uint32_t* p) const { ::operator delete[](p, std::align_val_t{64}); }
-};
 
 }  // namespace detail
 
@@ -227,7 +220,7 @@ class Bf16Panels {
       return;
     }
 #endif
-    detail::bf16_dot_portable(w_.get(), panels, pairs, x, ldx, y, ldy, M, cols);
+    detail::bf16_dot_portable(w_.get(), pairs, x, ldx, y, ldy, M, cols);
   }
 
  private:
@@ -235,7 +228,7 @@ class Bf16Panels {
   static std::size_t index(int i, int p) { return (static_cast<std::size_t>(i / 16) * pairs + p) * 16 + i % 16; }
   const std::uint32_t* panel(int b) const { return w_.get() + static_cast<std::size_t>(b) * pairs * 16; }
 
-  std::unique_ptr<std::uint32_t, detail::AlignedDeleteWords> w_;
+  std::unique_ptr<std::uint32_t, detail::AlignedDelete<std::uint32_t>> w_;
 };
 
 }  // namespace pig::nn

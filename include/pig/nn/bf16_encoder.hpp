@@ -54,8 +54,9 @@ struct Bf16ConvEncoder<ImageEncoder<float, Depth, Size, Cin, MinRes, Algo>> {
 
   /// Stage I's kernels: the (Cout x 16 Cin) kernel, or its 9 Winograd point kernels (Cout x 4 Cin).
   template <int I>
-  using StageKernels = std::conditional_t<winograd<I>, std::array<Bf16Panels<Conv<I>::out_channels, 4 * Conv<I>::in_channels>, 9>,
-                                          Bf16Panels<Conv<I>::out_channels, Conv<I>::K>>;
+  using StageKernels =
+      std::conditional_t<winograd<I>, std::array<Bf16Panels<Conv<I>::out_channels, Conv<I>::Wino::C4>, 9>,
+                         Bf16Panels<Conv<I>::out_channels, Conv<I>::K>>;
 
  private:
   template <class Seq>
@@ -108,11 +109,11 @@ struct Bf16ConvEncoder<ImageEncoder<float, Depth, Size, Cin, MinRes, Algo>> {
       const auto& w = p.template stage<I>().conv.w;
       if constexpr (winograd<I>) {
         static_assert(C::template winograd<B>, "Bf16ConvEncoder: a Winograd stage at batch 1 is one at batch B.");
+        using Wn = typename C::Wino;
         float* u = ws.template stage<I>().conv.u.data;
-        C::Wino::transform_kernel(w.map(), u);
-        constexpr int Cf = C::out_channels, C4 = 4 * C::in_channels;
+        Wn::transform_kernel(w.map(), u);
         for (int xi = 0; xi < 9; ++xi)
-          d.template stage<I>()[xi].pack(Eigen::Map<const Eigen::Matrix<float, Cf, C4>>(u + xi * std::ptrdiff_t(Cf) * C4));
+          d.template stage<I>()[xi].pack(typename Wn::CUBlock(u + xi * std::ptrdiff_t(C::out_channels) * Wn::C4));
       } else {
         d.template stage<I>().pack(w.map());
       }
@@ -142,7 +143,7 @@ struct Bf16ConvEncoder<ImageEncoder<float, Depth, Size, Cin, MinRes, Algo>> {
         if constexpr (I > 0) x = ws.template stage<I - 1>().y.map().col(n).data();
         if constexpr (winograd<I>) {
           using Wn = typename C::Wino;
-          constexpr int C4 = 4 * C::in_channels, T = Wn::T;
+          constexpr int C4 = Wn::C4, T = Wn::T;
           Wn::template transform_input<1>(x, 0, w.conv.v.data);
           bf16_round_into(w.conv.v.data, d.side.data(), Wn::v_per_image);
           for (int xi = 0; xi < 9; ++xi)

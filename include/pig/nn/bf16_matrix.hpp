@@ -162,8 +162,10 @@ inline Bf16Kernel bf16_best_kernel() {
   return best;
 }
 
+/// Deleter of storage from ::operator new[](bytes, std::align_val_t{64}).
+template <class T>
 struct AlignedDelete {
-  void operator()(std::uint16_t* p) const { ::operator delete[](p, std::align_val_t{64}); }
+  void operator()(T* p) const { ::operator delete[](p, std::align_val_t{64}); }
 };
 
 }  // namespace detail
@@ -245,7 +247,7 @@ class Bf16Matrix {
   /// Where W(i, k) is stored (the layout of the file comment).
   static std::size_t index(int i, int k) { return (static_cast<std::size_t>(i / 16) * Cols + k) * 16 + i % 16; }
 
-  std::unique_ptr<std::uint16_t, detail::AlignedDelete> w_;
+  std::unique_ptr<std::uint16_t, detail::AlignedDelete<std::uint16_t>> w_;
 };
 
 }  // namespace pig::nn
