@@ -9,6 +9,8 @@
 #   bash tools/learning_runs.sh pig-vs-sd-pixels PIGDreamer and SafeDreamer from pixels, 3 seeds each (60k steps)
 #   bash tools/learning_runs.sh snapshot        copy the pixel runs' metrics so far into docs/results/ and plot
 #                                               them, also seed-averaged at their first 20k, 40k and 50k env steps
+#   bash tools/learning_runs.sh precision       a PIGDreamer pixel policy (25k env steps), exported and run in
+#                                               closed loop in float, bf16 and bf16conv (about 1.3 h of one core)
 #
 # Each run writes runs/<name>-s<seed>/ and the plot docs/results/<name>.png.
 # Runs resume where they stopped when started again (pig train --resume). A run pinned
@@ -25,6 +27,8 @@ if [ "${1:-}" != snapshot ] || [ ! -x "$pig" ]; then
   cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
   cmake --build build -j2 --target pig_cli
 fi
+closed_loop=./build/examples/example_env_controller_closed_loop
+[ "${1:-}" != precision ] || cmake --build build -j2 --target example_env_controller_closed_loop
 mkdir -p docs/results
 
 train() {  # name method obs steps seed [extra pig train flags]
@@ -181,8 +185,32 @@ case "${1:-}" in
     collect_pixels
     plot_pixels "so far"
     ;;
+  precision)
+    # Does a trained policy act the same in reduced precision (nn::Weights::Bf16, Bf16Conv)? Seed 0
+    # of the pixel runs' PIGDreamer to 25k env steps (the budget and seed make it the first 25k of
+    # pig-pixels-s0, whose evaluation there read return 6.8), exported, then 1000 closed-loop episodes
+    # (mode actions, episode seeds 1000-1999, the same for each) per precision, and the float controller
+    # driving with the two bf16 ones shadowing it on the same frames (about 8 min in all). A finished
+    # run is not trained again.
+    out=runs/pig-pixels-25k-s0
+    if [ "$(last_eval "$out/metrics.jsonl")" -lt 25000 ]; then
+      resume=()
+      [ -f "$out/checkpoint.bin" ] && resume=(--resume)
+      $pig train --method pigdreamer --task SafetyPointGoal1 --preset small --obs pixels --steps 25000 --seed 0 \
+        --eval-every 5000 --eval-episodes 5 --log-every 1000 --checkpoint-every 5000 --cost-limit 25 \
+        --penalty-init 5e-8 --out "$out" "${resume[@]}"
+    fi
+    $pig export --run "$out" --out "$out/policy.bin"
+    log=docs/results/pig-pixels-25k-precision.txt
+    : >"$log"
+    for w in float bf16 bf16conv compare; do
+      echo "== $closed_loop $out/policy.bin SafetyPointGoal1 1000 small $w" | tee -a "$log"
+      $closed_loop "$out/policy.bin" SafetyPointGoal1 1000 small "$w" >>"$log"
+      grep -v '^episode' "$log" | tail -n 3
+    done
+    ;;
   *)
-    echo "usage: $0 sd-lidar|sd-lidar-mu|sd-lidar-mu5e-8|sd-lidar-growth|sd-pixels|pig-vs-sd-pixels|snapshot" >&2
+    echo "usage: $0 sd-lidar|sd-lidar-mu|sd-lidar-mu5e-8|sd-lidar-growth|sd-pixels|pig-vs-sd-pixels|snapshot|precision" >&2
     exit 2
     ;;
 esac

@@ -165,6 +165,48 @@ void check_dot(int n) {
   }
 }
 
+/// The patches of an (H, W, C) image read in place from its zero-bordered
+/// copy (Bf16Operand::k4s2_patches) give the product of the im2col matrix
+/// (K4S2Patches, the float encoder's), bit for bit, in every kernel.
+template <int H, int W, int C, int M>
+void check_patches() {
+  CAPTURE(H);
+  CAPTURE(W);
+  CAPTURE(C);
+  CAPTURE(M);
+  using Patches = pig::nn::detail::K4S2Patches<std::uint16_t, H, W, C>;
+  constexpr int K = Patches::K, P = Patches::P;
+  pig::Rng rng(H * 131 + W * 17 + C * 5 + M);
+  Eigen::Matrix<float, M, K> wm;
+  for (int i = 0; i < M; ++i)
+    for (int k = 0; k < K; ++k) wm(i, k) = float(rng.uniform(-1, 1));
+  pig::nn::Bf16Panels<M, K> panels;
+  panels.pack(wm);
+  std::vector<std::uint16_t> img(static_cast<std::size_t>(H) * W * C), col(static_cast<std::size_t>(K) * P);
+  // Distinct nonzero values, so a patch entry read from the wrong pixel shows.
+  for (auto& v : img) v = bf16_round(float(rng.uniform(0.5, 2)));
+  Patches::im2col(img.data(), col.data());
+  // C spare zeros at the end: the shifted operand below reads one pixel past the image.
+  std::vector<std::uint16_t> padded(static_cast<std::size_t>(H + 2) * (W + 2) * C + C, 0);
+  for (int h = 0; h < H; ++h)
+    std::copy_n(img.data() + static_cast<std::ptrdiff_t>(h) * W * C, W * C,
+                padded.data() + (static_cast<std::ptrdiff_t>(h + 1) * (W + 2) + 1) * C);
+  const auto op = pig::nn::Bf16Operand::k4s2_patches<H, W, C>(padded.data());
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (const auto k : {Bf16DotKernel::Portable, Bf16DotKernel::Avx512Bf16}) {
+    if (!pig::nn::detail::bf16_dot_available(k)) continue;
+    CAPTURE(static_cast<int>(k));
+    std::vector<float> ref(static_cast<std::size_t>(M) * P, nan), y(ref.size(), nan);
+    panels.product(col.data(), K, ref.data(), M, P, Bf16DotKernel::Portable);
+    panels.product(op, y.data(), M, P, k);
+    CHECK(std::memcmp(y.data(), ref.data(), sizeof(float) * y.size()) == 0);
+    // A patch moved by one pixel gives another product (the check can fail).
+    const auto off = pig::nn::Bf16Operand::k4s2_patches<H, W, C>(padded.data() + C);
+    panels.product(off, y.data(), M, P, k);
+    CHECK(std::memcmp(y.data(), ref.data(), sizeof(float) * y.size()) != 0);
+  }
+}
+
 /// The bf16conv encoder test's images and outputs.
 template <class Enc>
 struct EncoderIO {
@@ -317,6 +359,13 @@ TEST_CASE("bf16 dot: every kernel the CPU has gives the portable kernel's bits")
   check_dot<64, 128>(4);   // four panels by 4 columns
   check_dot<40, 18>(7);    // a partial last panel
   check_dot<128, 256>(3);  // four panels, a column tail
+}
+
+TEST_CASE("bf16 dot: kernel-4 stride-2 patches read in place give the im2col product's bits") {
+  check_patches<10, 10, 3, 16>();  // one panel, 1x12 tiles and a tail, a tile across output rows
+  check_patches<8, 12, 3, 20>();   // two panels (2x6 tiles), a partial panel, H != W
+  check_patches<6, 6, 2, 64>();    // four panels, 9 columns: 2x6 tiles and a tail
+  check_patches<4, 4, 8, 64>();    // 4 columns: the 4x4 tile
 }
 
 TEST_CASE("bf16conv encoder: within the bf16 rounding of the float encoder, the same bits in every kernel") {

@@ -32,9 +32,12 @@
 ///
 /// Layout: 16-row panels (rows past M are zero); panel b holds, for each pair
 /// p, 16 32-bit words, word r = W(16b + r, 2p) | W(16b + r, 2p + 1) << 16:
-/// one 64-byte load is one VDPBF16PS operand. X is column-major bf16 with
-/// each column's K values contiguous (an im2col patch column, a Winograd
-/// tile's channels), so a column's pair p is one 32-bit word to broadcast.
+/// one 64-byte load is one VDPBF16PS operand. X is bf16 with each column's
+/// K values in a few contiguous runs (Bf16Operand): one run where X is
+/// column-major (a Winograd tile's channels), or the 4 image rows of a
+/// kernel-4 stride-2 patch read in place from a zero-padded image, so that
+/// no im2col copy is made. Either way a column's pair p is one 32-bit word
+/// to broadcast.
 
 #include <Eigen/Core>
 #include <cmath>
@@ -51,6 +54,54 @@ namespace pig::nn {
 
 /// Which dot-product kernel runs: the best the CPU has, or one named by a test.
 enum class Bf16DotKernel { Portable, Avx512Bf16 };
+
+/// Where X's columns lie. Column j is `runs` runs of `run_pairs` pairs each,
+/// run r starting at col(j) + r * run_stride (bf16 units); columns step by
+/// col_stride, and every `per_row` columns by row_jump instead (a row of
+/// output pixels). The depth order is the runs' order, then within each run.
+struct Bf16Operand {
+  const std::uint16_t* x = nullptr;
+  std::ptrdiff_t col_stride = 0, row_jump = 0, run_stride = 0;
+  int per_row = 1, runs = 1, run_pairs = 0;
+
+  /// Column-major X with `depth` values per column, column j at x + j * ldx.
+  static Bf16Operand columns(const std::uint16_t* x, int ldx, int depth) {
+    Bf16Operand o;
+    o.x = x;
+    o.col_stride = ldx;
+    o.per_row = std::numeric_limits<int>::max();
+    o.run_pairs = depth / 2;
+    return o;
+  }
+
+  /// The patches of a kernel-4, stride-2 convolution (nn/conv2d.hpp's
+  /// K4S2Patches: depth (kh*4 + kw)*C + c, column i*(W/2) + j) read in place
+  /// from an (H+2, W+2, C) channels-last image whose one-pixel border is zero:
+  /// patch (i, j) is the 4C values at padded column 2j of each padded row 2i + kh.
+  template <int H, int W, int C>
+  static Bf16Operand k4s2_patches(const std::uint16_t* padded) {
+    static_assert(H % 2 == 0 && W % 2 == 0, "Bf16Operand::k4s2_patches: even image sizes");
+    Bf16Operand o;
+    o.x = padded;
+    o.col_stride = 2 * C;
+    o.per_row = W / 2;
+    o.run_stride = static_cast<std::ptrdiff_t>(W + 2) * C;
+    o.row_jump = 2 * o.run_stride;
+    o.runs = 4;
+    o.run_pairs = 2 * C;
+    return o;
+  }
+
+  int pairs() const { return runs * run_pairs; }
+  /// The first run of columns j0 .. j0 + n - 1 (one division for all n).
+  void cols(int j0, const std::uint16_t** out, int n) const {
+    int i = j0 / per_row, j = j0 % per_row;
+    for (int c = 0; c < n; ++c) {
+      out[c] = x + static_cast<std::ptrdiff_t>(i) * row_jump + static_cast<std::ptrdiff_t>(j) * col_stride;
+      if (++j == per_row) j = 0, ++i;
+    }
+  }
+};
 
 namespace detail {
 
@@ -77,39 +128,45 @@ inline float bf16_dot_step(float s, std::uint32_t w, std::uint32_t x) {
   return bf16_dot_ftz(std::fma(bf16_dot_in(w & 0xffffu), bf16_dot_in(x & 0xffffu), s));
 }
 
-/// Y (rows x cols) = W X. w: the panels of `pairs` pairs holding the rows;
-/// x: column j at x + j * ldx (bf16); y: column j at y + j * ldy.
-inline void bf16_dot_portable(const std::uint32_t* w, int pairs, const std::uint16_t* x, int ldx, float* y, int ldy,
-                              int rows, int cols) {
-  for (int j = 0; j < cols; ++j)
+/// Y (rows x cols) = W X. w: the panels of X's pairs holding the rows;
+/// y: column j at y + j * ldy.
+inline void bf16_dot_portable(const std::uint32_t* w, const Bf16Operand& x, float* y, int ldy, int rows, int cols) {
+  const int pairs = x.pairs();
+  for (int j = 0; j < cols; ++j) {
+    const std::uint16_t* xc;
+    x.cols(j, &xc, 1);
     for (int i = 0; i < rows; ++i) {
       const std::uint32_t* wr = w + static_cast<std::ptrdiff_t>(i / 16) * pairs * 16 + i % 16;
-      const std::uint16_t* xc = x + static_cast<std::ptrdiff_t>(j) * ldx;
       float s = 0.0f;
-      for (int p = 0; p < pairs; ++p) s = bf16_dot_step(s, wr[p * 16], bf16_pair(xc + 2 * p));
+      for (int r = 0, p = 0; r < x.runs; ++r)
+        for (int q = 0; q < x.run_pairs; ++q, ++p)
+          s = bf16_dot_step(s, wr[p * 16], bf16_pair(xc + r * x.run_stride + 2 * q));
       y[static_cast<std::ptrdiff_t>(j) * ldy + i] = s;
     }
+  }
 }
 
 #if PIG_BF16_X86
-/// One register tile: R panels (16 R rows) by NC columns, every pair.
+/// One register tile: R panels (16 R rows) by NC columns from j0, every pair.
 template <int R, int NC>
-__attribute__((target("avx512f,avx512bf16"))) inline void bf16_dot_tile(const std::uint32_t* w, int pairs,
-                                                                        const std::uint16_t* x, int ldx, float* y,
-                                                                        int ldy, int rows) {
+__attribute__((target("avx512f,avx512bf16"))) inline void bf16_dot_tile(const std::uint32_t* w, const Bf16Operand& x,
+                                                                        int j0, float* y, int ldy, int rows) {
   __m512 acc[R][NC];
   for (int r = 0; r < R; ++r)
     for (int c = 0; c < NC; ++c) acc[r][c] = _mm512_setzero_ps();
-  const std::ptrdiff_t panel = static_cast<std::ptrdiff_t>(pairs) * 16;
-  for (int p = 0; p < pairs; ++p) {
-    __m512i wv[R];
-    for (int r = 0; r < R; ++r) wv[r] = _mm512_load_si512(w + r * panel + p * 16);
-    for (int c = 0; c < NC; ++c) {
-      const __m512i xb =
-          _mm512_set1_epi32(static_cast<int>(bf16_pair(x + static_cast<std::ptrdiff_t>(c) * ldx + 2 * p)));
-      for (int r = 0; r < R; ++r) acc[r][c] = _mm512_dpbf16_ps(acc[r][c], (__m512bh)wv[r], (__m512bh)xb);
+  const std::uint16_t* xc[NC];
+  x.cols(j0, xc, NC);
+  const std::ptrdiff_t panel = static_cast<std::ptrdiff_t>(x.pairs()) * 16;
+  const std::uint32_t* wp = w;
+  for (int run = 0; run < x.runs; ++run)
+    for (int q = 0; q < x.run_pairs; ++q, wp += 16) {
+      __m512i wv[R];
+      for (int r = 0; r < R; ++r) wv[r] = _mm512_load_si512(wp + r * panel);
+      for (int c = 0; c < NC; ++c) {
+        const __m512i xb = _mm512_set1_epi32(static_cast<int>(bf16_pair(xc[c] + run * x.run_stride + 2 * q)));
+        for (int r = 0; r < R; ++r) acc[r][c] = _mm512_dpbf16_ps(acc[r][c], (__m512bh)wv[r], (__m512bh)xb);
+      }
     }
-  }
   for (int r = 0; r < R; ++r) {
     const int n = rows - 16 * r;
     const __mmask16 m = static_cast<__mmask16>(n >= 16 ? 0xffffu : n <= 0 ? 0u : (1u << n) - 1u);
@@ -119,23 +176,20 @@ __attribute__((target("avx512f,avx512bf16"))) inline void bf16_dot_tile(const st
 
 /// bf16_dot_tile<R, c> for a tail of c < NC columns.
 template <int R, int NC>
-inline void bf16_dot_tail(const std::uint32_t* w, int pairs, const std::uint16_t* x, int ldx, float* y, int ldy,
-                          int rows, int c) {
+inline void bf16_dot_tail(const std::uint32_t* w, const Bf16Operand& x, int j0, float* y, int ldy, int rows, int c) {
   if constexpr (NC > 1) {
-    if (c == NC - 1) return bf16_dot_tile<R, NC - 1>(w, pairs, x, ldx, y, ldy, rows);
-    bf16_dot_tail<R, NC - 1>(w, pairs, x, ldx, y, ldy, rows, c);
+    if (c == NC - 1) return bf16_dot_tile<R, NC - 1>(w, x, j0, y, ldy, rows);
+    bf16_dot_tail<R, NC - 1>(w, x, j0, y, ldy, rows, c);
   }
 }
 
 /// The product over a group of R panels, NC columns at a time.
 template <int R, int NC>
-inline void bf16_dot_group(const std::uint32_t* w, int pairs, const std::uint16_t* x, int ldx, float* y, int ldy,
-                           int rows, int cols) {
-  auto xj = [&](int j) { return x + static_cast<std::ptrdiff_t>(j) * ldx; };
+inline void bf16_dot_group(const std::uint32_t* w, const Bf16Operand& x, float* y, int ldy, int rows, int cols) {
   auto yj = [&](int j) { return y + static_cast<std::ptrdiff_t>(j) * ldy; };
   int j = 0;
-  for (; j + NC <= cols; j += NC) bf16_dot_tile<R, NC>(w, pairs, xj(j), ldx, yj(j), ldy, rows);
-  if (j < cols) bf16_dot_tail<R, NC>(w, pairs, xj(j), ldx, yj(j), ldy, rows, cols - j);
+  for (; j + NC <= cols; j += NC) bf16_dot_tile<R, NC>(w, x, j, yj(j), ldy, rows);
+  if (j < cols) bf16_dot_tail<R, NC>(w, x, j, yj(j), ldy, rows, cols - j);
 }
 #endif
 
@@ -200,8 +254,16 @@ class Bf16Panels {
   /// column j at x + j * ldx (ldx >= K).
   void product(const std::uint16_t* x, int ldx, float* y, int ldy, int cols,
                Bf16DotKernel kernel = detail::bf16_dot_best()) const {
+    PIG_CHECK(ldx >= K, "Bf16Panels::product: a column stride is shorter than the column");
+    product(Bf16Operand::columns(x, ldx, K), y, ldy, cols, kernel);
+  }
+
+  /// The same with X's columns where `x` says (its depth must be K).
+  void product(const Bf16Operand& x, float* y, int ldy, int cols,
+               Bf16DotKernel kernel = detail::bf16_dot_best()) const {
     PIG_CHECK(detail::bf16_dot_available(kernel), "Bf16Panels::product: this CPU lacks the requested kernel");
-    PIG_CHECK(ldx >= K && ldy >= M, "Bf16Panels::product: a column stride is shorter than the column");
+    PIG_CHECK(x.pairs() == pairs, "Bf16Panels::product: the operand's depth is not the matrix's");
+    PIG_CHECK(ldy >= M, "Bf16Panels::product: a column stride is shorter than the column");
 #if PIG_BF16_X86
     if (kernel == Bf16DotKernel::Avx512Bf16) {
       // Register tiles of at most 16 accumulators: 4 panels by 4 columns
@@ -211,16 +273,15 @@ class Bf16Panels {
       if constexpr (panels >= 4) {
         if (cols <= 4)
           for (; b + 4 <= panels; b += 4)
-            detail::bf16_dot_group<4, 4>(panel(b), pairs, x, ldx, y + 16 * b, ldy, M - 16 * b, cols);
+            detail::bf16_dot_group<4, 4>(panel(b), x, y + 16 * b, ldy, M - 16 * b, cols);
       }
       if constexpr (panels >= 2)
-        for (; b + 2 <= panels; b += 2)
-          detail::bf16_dot_group<2, 6>(panel(b), pairs, x, ldx, y + 16 * b, ldy, M - 16 * b, cols);
-      for (; b < panels; ++b) detail::bf16_dot_group<1, 12>(panel(b), pairs, x, ldx, y + 16 * b, ldy, M - 16 * b, cols);
+        for (; b + 2 <= panels; b += 2) detail::bf16_dot_group<2, 6>(panel(b), x, y + 16 * b, ldy, M - 16 * b, cols);
+      for (; b < panels; ++b) detail::bf16_dot_group<1, 12>(panel(b), x, y + 16 * b, ldy, M - 16 * b, cols);
       return;
     }
 #endif
-    detail::bf16_dot_portable(w_.get(), pairs, x, ldx, y, ldy, M, cols);
+    detail::bf16_dot_portable(w_.get(), x, y, ldy, M, cols);
   }
 
  private:

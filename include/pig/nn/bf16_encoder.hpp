@@ -15,13 +15,19 @@
 /// (Conv2D::winograd<1>: im2col on the 3-channel first stage, the Winograd
 /// F(2x2, 2x2) form on the others). What is rounded to bf16: the kernels (or
 /// their Winograd transforms), and the product's image side: the stage input
-/// before im2col (the pixels shifted by -0.5 on the first stage), or the
-/// Winograd-transformed tiles. The transforms, the products' sums, the norms
-/// and SiLU stay float, in the float encoder's code, on ws's float buffers.
+/// (the pixels shifted by -0.5 on the first stage), or the Winograd-transformed
+/// tiles. The transforms, the products' sums, the norms and SiLU stay float,
+/// in the float encoder's code, on ws's float buffers.
+///
+/// The im2col stage makes no patch matrix: its input is rounded into a
+/// zero-bordered bf16 image and the product reads each patch's 4 rows there
+/// (Bf16Operand::k4s2_patches). The copy it saves was a sixth of the encoder's
+/// time; the patches' values and their order are im2col's, so are the sums.
 ///
 /// Only forward exists: nothing trains through the copies.
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <tuple>
@@ -67,18 +73,16 @@ struct Bf16ConvEncoder<ImageEncoder<float, Depth, Size, Cin, MinRes, Algo>> {
   };
 
   /// bf16 scalars of stage I's image side: the transformed tiles, or the
-  /// input image and its patch matrix.
+  /// zero-bordered input image.
   template <int I>
   static constexpr std::size_t side_size() {
-    using C = Conv<I>;
-    if constexpr (winograd<I>)
-      return static_cast<std::size_t>(C::Wino::v_per_image);
-    else
-      return static_cast<std::size_t>(C::K) * C::P;
+    return winograd<I> ? static_cast<std::size_t>(Conv<I>::Wino::v_per_image) : 0;
   }
   template <int I>
+  static constexpr int padded = Enc::template Stage<I>::size + 2;
+  template <int I>
   static constexpr std::size_t input_size() {
-    return winograd<I> ? 0 : static_cast<std::size_t>(Conv<I>::in_size);
+    return winograd<I> ? 0 : static_cast<std::size_t>(padded<I>) * padded<I> * Conv<I>::in_channels;
   }
   template <int... I>
   static constexpr std::size_t max_of(std::integer_sequence<int, I...>, bool side) {
@@ -91,7 +95,7 @@ struct Bf16ConvEncoder<ImageEncoder<float, Depth, Size, Cin, MinRes, Algo>> {
  public:
   struct Data {
     typename Tuple<Stages>::type stages;
-    std::vector<std::uint16_t> side = std::vector<std::uint16_t>(max_of(Stages{}, true));
+    std::vector<std::uint16_t> side = std::vector<std::uint16_t>(std::max<std::size_t>(max_of(Stages{}, true), 1));
     std::vector<std::uint16_t> input = std::vector<std::uint16_t>(std::max<std::size_t>(max_of(Stages{}, false), 1));
     template <int I>
     StageKernels<I>& stage() { return std::get<I>(stages); }
@@ -151,14 +155,24 @@ struct Bf16ConvEncoder<ImageEncoder<float, Depth, Size, Cin, MinRes, Algo>> {
                                               w.conv.m.data + xi * std::ptrdiff_t(Co) * T, Co, T, kernel);
           Wn::template transform_output<1, false>(w.conv.m.data, z, 0);
         } else {
-          if constexpr (I == 0) {
-            for (int i = 0; i < Enc::in_size; ++i) d.input[i] = bf16_round(static_cast<float>(img(i, n)) - 0.5f);
-          } else {
-            bf16_round_into(x, d.input.data(), C::in_size);
+          // The border is written every time: stages share the buffer, and
+          // one stage's border can be another's interior.
+          constexpr int Sz = St::size, Ci = C::in_channels, Row = padded<I> * Ci;
+          std::uint16_t* in = d.input.data();
+          std::fill(in, in + Row, std::uint16_t{0});
+          std::fill(in + (Sz + 1) * Row, in + (Sz + 2) * Row, std::uint16_t{0});
+          for (int h = 0; h < Sz; ++h) {
+            std::uint16_t* row = in + (h + 1) * Row;
+            std::fill(row, row + Ci, std::uint16_t{0});
+            std::fill(row + (Sz + 1) * Ci, row + Row, std::uint16_t{0});
+            if constexpr (I == 0) {
+              for (int i = 0; i < Sz * Ci; ++i)
+                row[Ci + i] = bf16_round(static_cast<float>(img(h * Sz * Ci + i, n)) - 0.5f);
+            } else {
+              bf16_round_into(x + h * Sz * Ci, row + Ci, Sz * Ci);
+            }
           }
-          detail::K4S2Patches<std::uint16_t, St::size, St::size, C::in_channels>::im2col(d.input.data(),
-                                                                                        d.side.data());
-          d.template stage<I>().product(d.side.data(), C::K, z, Co, P, kernel);
+          d.template stage<I>().product(Bf16Operand::k4s2_patches<Sz, Sz, Ci>(in), z, Co, P, kernel);
         }
         const auto zc = detail::view_as_mut<Co, P>(w.xhat.map().template middleCols<1>(n));
         const auto r = detail::view_as_mut<P, 1>(w.rstd.map().template middleCols<1>(n));
