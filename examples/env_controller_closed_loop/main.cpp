@@ -38,6 +38,11 @@
 
 namespace {
 
+/// The q-quantile of ascending values (the entry at rank floor(q n), clamped).
+double quantile(const std::vector<double>& sorted, double q) {
+  return sorted[std::min(sorted.size() - 1, static_cast<std::size_t>(q * double(sorted.size())))];
+}
+
 template <class Cfg, pig::nn::Weights Wt>
 int run(const std::string& file, const std::string& task, int episodes) {
   constexpr int Res = Cfg::image;
@@ -78,7 +83,7 @@ int run(const std::string& file, const std::string& task, int episodes) {
               cost_sum / episodes, episodes);
   const auto report = [](const char* what, std::vector<double>& v) {
     std::sort(v.begin(), v.end());
-    const auto pct = [&](double q) { return v[std::min(v.size() - 1, static_cast<std::size_t>(q * double(v.size())))]; };
+    const auto pct = [&](double q) { return quantile(v, q); };
     std::printf("%s over %zu steps (us): p50 %.1f  p90 %.1f  p99 %.1f  max %.1f\n", what, v.size(), pct(0.50),
                 pct(0.90), pct(0.99), v.back());
   };
@@ -152,7 +157,7 @@ int compare(const std::string& file, const std::string& task, int episodes) {
   for (Shadow* sh : {&s16, &sconv}) {
     auto& v = sh->diff;
     std::sort(v.begin(), v.end());
-    const auto pct = [&](double q) { return v[std::min(v.size() - 1, static_cast<std::size_t>(q * double(v.size())))]; };
+    const auto pct = [&](double q) { return quantile(v, q); };
     std::printf("%-8s shadow: largest action difference per step p50 %.2e  p90 %.2e  p99 %.2e  max %.2e; "
                 "stochastic state differs in %ld of %ld steps (%.2f%%)\n",
                 sh->name, pct(0.5), pct(0.9), pct(0.99), v.back(), sh->z_differs, steps_total,

@@ -73,8 +73,8 @@ struct Bf16ConvEncoder<ImageEncoder<float, Depth, Size, Cin, MinRes, Algo>> {
     using type = std::tuple<StageKernels<I>...>;
   };
 
-  /// bf16 scalars of stage I's image side: the transformed tiles, or the
-  /// zero-bordered input image.
+  /// bf16 scalars of stage I's Winograd tiles (none for an im2col stage,
+  /// which reads its zero-bordered input image, input_size(), in place).
   template <int I>
   static constexpr std::size_t side_size() {
     return winograd<I> ? static_cast<std::size_t>(Conv<I>::Wino::v_per_image) : 0;
