@@ -4,6 +4,8 @@
 #include <Eigen/Core>
 #include <benchmark/benchmark.h>
 
+#include "pig/core/gemm.hpp"
+
 #include "bench_util.hpp"
 
 namespace {
@@ -17,6 +19,57 @@ void BM_GemmPeak(benchmark::State& state) {
   pig::bench::run(state, 2.0 * N * N * N, [&] { c.noalias() = a * b; benchmark::DoNotOptimize(c.data()); }, 1);
 }
 BENCHMARK(BM_GemmPeak)->Unit(benchmark::kMillisecond);
+
+// C (M x N) = A * B through pig::gemm (pig's float kernel, core/sgemm.hpp) and,
+// beside it, through Eigen's GEBP kernel (a dynamic-size product: it allocates
+// its packing buffers, which costs little at these sizes). TA: A is a
+// transposed map (backward dx = W^T dy); TB: B is (the weight gradient
+// dW = dy x^T). The shapes are the Small world-model update's: a batch of
+// 16 x 64 = 1024 columns, the GRU (768 x 512), the posterior (256 x 2304).
+template <int M, int N, int K, bool TA, bool TB, bool Pig>
+void BM_Sgemm(benchmark::State& state) {
+  Eigen::setNbThreads(1);
+  Eigen::MatrixXf a = Eigen::MatrixXf::Random(TA ? K : M, TA ? M : K), b = Eigen::MatrixXf::Random(TB ? N : K, TB ? K : N),
+                  c(M, N);
+  Eigen::Map<Eigen::Matrix<float, TA ? K : M, TA ? M : K>> am(a.data());
+  Eigen::Map<Eigen::Matrix<float, TB ? N : K, TB ? K : N>> bm(b.data());
+  Eigen::Map<Eigen::Matrix<float, M, N>> cm(c.data());
+  auto lhs = [&] {
+    if constexpr (TA)
+      return am.transpose();
+    else
+      return am;
+  };
+  auto rhs = [&] {
+    if constexpr (TB)
+      return bm.transpose();
+    else
+      return bm;
+  };
+  pig::warm_up_gemm<float>();
+  pig::bench::run(state, 2.0 * M * N * K, [&] {
+    if constexpr (Pig)
+      pig::gemm(cm, lhs(), rhs());
+    else if constexpr (TA)
+      c.noalias() = a.transpose() * b;
+    else if constexpr (TB)
+      c.noalias() = a * b.transpose();
+    else
+      c.noalias() = a * b;
+    benchmark::DoNotOptimize(c.data());
+  });
+}
+#define PIG_BENCH_SGEMM(M, N, K, TA, TB, form)                                                           \
+  BENCHMARK_TEMPLATE(BM_Sgemm, M, N, K, TA, TB, true)->Name("BM_Sgemm/" #M "x" #N "x" #K "/" form "/pig"); \
+  BENCHMARK_TEMPLATE(BM_Sgemm, M, N, K, TA, TB, false)->Name("BM_Sgemm/" #M "x" #N "x" #K "/" form "/eigen")
+PIG_BENCH_SGEMM(1024, 1024, 1024, false, false, "AB");
+PIG_BENCH_SGEMM(768, 1024, 512, false, false, "AB");
+PIG_BENCH_SGEMM(512, 1024, 768, true, false, "AtB");
+PIG_BENCH_SGEMM(768, 512, 1024, false, true, "ABt");
+PIG_BENCH_SGEMM(256, 1024, 2304, false, false, "AB");
+PIG_BENCH_SGEMM(2304, 1024, 256, true, false, "AtB");
+PIG_BENCH_SGEMM(256, 2304, 1024, false, true, "ABt");
+#undef PIG_BENCH_SGEMM
 
 }  // namespace
 

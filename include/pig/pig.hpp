@@ -9,6 +9,7 @@
 #include "pig/core/gemm.hpp"
 #include "pig/core/math.hpp"
 #include "pig/core/rng.hpp"
+#include "pig/core/sgemm.hpp"
 #include "pig/core/tensor.hpp"
 #include "pig/core/tensor_set.hpp"
 

@@ -5,6 +5,7 @@
 
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <memory>
@@ -182,10 +183,12 @@ void check_packed() {
       s.c.data[i] = s.c_ref.data[i] = beta == S(0) ? std::numeric_limits<S>::quiet_NaN() : static_cast<S>(rng.normal());
     const std::vector<double> c0(s.c.data, s.c.data + s.c.size);
     Packed::product(s.c.map(), s.packed.data, s.b.map(), alpha, beta);
-    // Bit for bit on the packing's own shape; where gemm() does not block, A is
-    // kept column-major, which Eigen's small products may round differently
-    // from a transposed (row-major) A, so that case is held to the loop.
-    if constexpr (Nc == N && (Packed::blocked || !TA)) {
+    // Bit for bit on the packing's own shape, and for floats on any column
+    // count (pig's kernel sums each output the same way whatever the shape);
+    // where gemm() does not block, A is kept column-major, which Eigen's small
+    // products may round differently from a transposed (row-major) A, so that
+    // case is held to the loop.
+    if constexpr ((Nc == N || (std::is_same_v<S, float> && Packed::blocked)) && (Packed::blocked || !TA)) {
       pig::gemm(s.c_ref.map(), A(), s.b.map(), alpha, beta);
       CHECK(std::memcmp(s.c.data, s.c_ref.data, sizeof(S) * s.c.size) == 0);
     } else {
@@ -224,6 +227,94 @@ TEST_CASE_TEMPLATE("packed left operand: the same floats as gemm, without repack
   check_packed<S, 5, 3, 7, 7, true>();
   static_assert(!pig::PackedLhs<float, 5, 3, 7>::blocked && pig::PackedLhs<float, 5, 3, 7>::size == 15);
   static_assert(pig::PackedLhs<float, 128, 1024, 16>::blocked && pig::PackedLhs<float, 128, 1024, 16>::size >= 128 * 1024);
+}
+
+namespace {
+
+/// The sum core/sgemm.hpp defines, written from its comment on unpacked
+/// operands: depth blocks of kSgemmKc in order, each summed from 0 by fma in
+/// ascending depth, then C = fma(alpha, s, C).
+std::vector<float> sgemm_definition(int m, int n, int k, const std::vector<float>& a, bool ta,
+                                    const std::vector<float>& b, bool tb, std::vector<float> c, float alpha) {
+  const int kc = static_cast<int>(pig::detail::kSgemmKc);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < m; ++i)
+      for (int k0 = 0; k0 < k; k0 += kc) {
+        float s = 0.0f;
+        for (int d = k0; d < std::min(k, k0 + kc); ++d)
+          s = std::fma(ta ? a[i * k + d] : a[d * m + i], tb ? b[d * n + j] : b[j * k + d], s);
+        c[j * m + i] = std::fma(alpha, s, c[j * m + i]);
+      }
+  return c;
+}
+
+/// detail::sgemm with every kernel the CPU has, on A (m x k) and B (k x n),
+/// each column-major or transposed (row-major): the definition's floats, bit
+/// for bit.
+void check_sgemm_kernels(int m, int n, int k, bool ta, bool tb) {
+  CAPTURE(m);
+  CAPTURE(n);
+  CAPTURE(k);
+  CAPTURE(ta);
+  CAPTURE(tb);
+  pig::Rng rng(m * 7 + n * 3 + k + (ta ? 1000 : 0) + (tb ? 2000 : 0));
+  std::vector<float> a(static_cast<std::size_t>(m) * k), b(static_cast<std::size_t>(k) * n),
+      c0(static_cast<std::size_t>(m) * n);
+  for (float& x : a) x = static_cast<float>(rng.normal());
+  for (float& x : b) x = static_cast<float>(rng.normal());
+  for (float& x : c0) x = static_cast<float>(rng.normal());
+  const float alpha = 0.75f;
+  const std::vector<float> want = sgemm_definition(m, n, k, a, ta, b, tb, c0, alpha);
+  // Row-major operands are the transposed maps gemm() passes for A^T and x^T.
+  const pig::detail::SgemmOperand av = ta ? pig::detail::SgemmOperand{a.data(), k, 1}
+                                          : pig::detail::SgemmOperand{a.data(), 1, m};
+  const pig::detail::SgemmOperand bv = tb ? pig::detail::SgemmOperand{b.data(), n, 1}
+                                          : pig::detail::SgemmOperand{b.data(), 1, k};
+  int kernels = 0;
+  for (pig::SgemmKernel kernel : {pig::SgemmKernel::Portable, pig::SgemmKernel::Avx2, pig::SgemmKernel::Avx512}) {
+    if (!pig::detail::sgemm_available(kernel)) continue;
+    CAPTURE(static_cast<int>(kernel));
+    ++kernels;
+    std::vector<float> c = c0;
+    pig::detail::sgemm(m, n, k, av, bv, c.data(), m, alpha, nullptr, kernel);
+    CHECK(std::memcmp(c.data(), want.data(), sizeof(float) * c.size()) == 0);
+  }
+  CHECK(kernels >= 1);
+}
+
+}  // namespace
+
+TEST_CASE("sgemm: every kernel gives the floats of the documented sum, bit for bit") {
+  pig::warm_up_gemm<float>();
+  // Every row tail of a 32-row panel (one and two vectors) and column tail of a 12-column one.
+  for (int m : {1, 15, 16, 17, 31, 32, 33})
+    for (int n : {1, 5, 11, 12, 13}) check_sgemm_kernels(m, n, 19, false, false);
+  // Depths past one block (256), with a partial last block; transposed operands.
+  check_sgemm_kernels(37, 29, 600, false, false);
+  check_sgemm_kernels(40, 26, 513, true, false);
+  check_sgemm_kernels(33, 25, 300, false, true);
+  check_sgemm_kernels(35, 14, 257, true, true);
+  // Several row blocks (256 rows) and column blocks (3072 columns).
+  check_sgemm_kernels(530, 20, 40, false, false);
+  check_sgemm_kernels(9, 3100, 30, false, true);
+  // The sum is the definition's, not any other order: summing the depth
+  // blocks in one chain instead changes some floats of a long product.
+  {
+    const int m = 16, n = 12, k = 1024;
+    pig::Rng rng(5);
+    std::vector<float> a(m * k), b(k * n), c(m * n, 0.0f);
+    for (float& x : a) x = static_cast<float>(rng.normal());
+    for (float& x : b) x = static_cast<float>(rng.normal());
+    pig::detail::sgemm(m, n, k, {a.data(), 1, m}, {b.data(), 1, k}, c.data(), m, 1.0f);
+    int differ = 0;
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < m; ++i) {
+        float s = 0.0f;
+        for (int d = 0; d < k; ++d) s = std::fma(a[d * m + i], b[j * k + d], s);
+        differ += s != c[j * m + i];
+      }
+    CHECK(differ > 0);
+  }
 }
 
 }  // namespace test_gemm

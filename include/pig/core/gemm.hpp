@@ -4,6 +4,11 @@
 /// gemm(C, A, B, alpha, beta): C = alpha * A * B + beta * C without allocating
 /// and without putting packing buffers on the stack.
 ///
+/// Float products that gemm() blocks run pig's own kernel (core/sgemm.hpp):
+/// faster than Eigen's on the project's machine, and summed in one documented
+/// order on every CPU. Doubles (the gradient checks) run Eigen's GEBP kernel
+/// as below.
+///
 /// Why not `C.noalias() = A * B` on fixed-size maps? For fixed sizes Eigen
 /// picks a blocking object whose packing buffers are arrays of
 /// (rows + cols) * depth scalars *on the stack* with no cache blocking (kc =
@@ -38,6 +43,7 @@
 #include <type_traits>
 
 #include "pig/core/config.hpp"
+#include "pig/core/sgemm.hpp"
 #include "pig/core/tensor.hpp"
 
 namespace pig {
@@ -199,6 +205,15 @@ void scale_for_accumulate(DC& C, typename DC::Scalar beta) {
     C *= beta;
 }
 
+/// The strided view sgemm() reads of a direct-access float operand.
+template <class D>
+SgemmOperand sgemm_operand(const Eigen::MatrixBase<D>& m) {
+  if constexpr (D::IsRowMajor)
+    return {m.derived().data(), m.outerStride(), 1};
+  else
+    return {m.derived().data(), 1, m.outerStride()};
+}
+
 /// Below this many multiply-adds a coefficient-based (lazy) product beats
 /// packing; Eigen uses a similar cut-off (EIGEN_GEMM_TO_COEFFBASED_THRESHOLD).
 inline constexpr long kLazyProductMacs = 20 * 20 * 20;
@@ -209,7 +224,10 @@ inline constexpr long kLazyProductMacs = 20 * 20 * 20;
 /// product. Workspaces call it in their constructors.
 template <class S = DefaultScalar>
 void warm_up_gemm() {
-  (void)detail::GemmScratch<S>::get();
+  if constexpr (std::is_same_v<S, float>)
+    (void)detail::SgemmScratch::get();
+  else
+    (void)detail::GemmScratch<S>::get();
 }
 
 /// C = alpha * A * B + beta * C, sizes checked at compile time.
@@ -247,15 +265,19 @@ void gemm(const Eigen::MatrixBase<DC>& C_, const Eigen::MatrixBase<DA>& A, const
                   "gemm: A and B must be maps, blocks or transposes with direct memory access.");
     eigen_assert(A.innerStride() == 1 && B.innerStride() == 1 && C.innerStride() == 1);
     detail::scale_for_accumulate(C, beta);
-    constexpr int LhsOrder = DA::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
-    constexpr int RhsOrder = DB::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
-    detail::ScratchBlocking<S> blocking(M, N, K);
-    Eigen::internal::general_matrix_matrix_product<Eigen::Index, S, LhsOrder, false, S, RhsOrder, false,
-                                                   Eigen::ColMajor, 1>::run(M, N, K, A.derived().data(),
-                                                                            A.outerStride(), B.derived().data(),
-                                                                            B.outerStride(), C.data(), 1,
-                                                                            C.outerStride(), alpha, blocking,
-                                                                            nullptr);
+    if constexpr (std::is_same_v<S, float>) {
+      detail::sgemm(M, N, K, detail::sgemm_operand(A), detail::sgemm_operand(B), C.data(), C.outerStride(), alpha);
+    } else {
+      constexpr int LhsOrder = DA::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
+      constexpr int RhsOrder = DB::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
+      detail::ScratchBlocking<S> blocking(M, N, K);
+      Eigen::internal::general_matrix_matrix_product<Eigen::Index, S, LhsOrder, false, S, RhsOrder, false,
+                                                     Eigen::ColMajor, 1>::run(M, N, K, A.derived().data(),
+                                                                              A.outerStride(), B.derived().data(),
+                                                                              B.outerStride(), C.data(), 1,
+                                                                              C.outerStride(), alpha, blocking,
+                                                                              nullptr);
+    }
   }
 }
 
@@ -265,16 +287,20 @@ void gemm(const Eigen::MatrixBase<DC>& C_, const Eigen::MatrixBase<DA>& A, const
 /// packing is a copy of every weight per step (the 8x8x64 -> 128 kernel is
 /// 512 KiB), as long as the product itself.
 ///
-/// pack() lays A out in the blocks gemm() would make for an (M x K) * (K x N)
-/// product, in the order gemm()'s loop visits them (row blocks outer, depth
-/// blocks inner), so product() with an N-column B runs the same kernels on the
-/// same packed panels and gives the same floats as gemm(C, A, B, alpha, beta).
+/// For floats, pack() lays A out in sgemm's 32-row panels over the whole
+/// depth (core/sgemm.hpp), and product() gives gemm()'s floats for a B of any
+/// column count: the kernel's sum does not depend on the blocking.
+/// For doubles, pack() lays A out in the blocks gemm() would make for an
+/// (M x K) * (K x N) product, in the order gemm()'s loop visits them (row
+/// blocks outer, depth blocks inner), so product() with an N-column B runs the
+/// same kernels on the same packed panels and gives the same values as
+/// gemm(C, A, B, alpha, beta); a B of another column count is multiplied with
+/// the same row and depth blocks (any blocking is valid for the kernel):
+/// deterministic, though not always bit-equal to gemm() of that shape.
 /// (Shapes gemm() does not block keep A column-major; for a transposed A,
 /// Eigen's small products may round those differently.)
-/// A B of another column count is multiplied with the same row and depth
-/// blocks (any blocking is valid for the kernel): deterministic, though not
-/// always bit-equal to gemm() of that shape. The packed form is `size`
-/// scalars in storage the caller owns (a workspace tensor).
+/// The packed form is `size` scalars in storage the caller owns (a workspace
+/// tensor).
 template <class S, int M, int K, int N>
 struct PackedLhs {
   static_assert(M > 0 && K > 0 && N > 0, "PackedLhs: sizes must be positive.");
@@ -319,7 +345,9 @@ struct PackedLhs {
   static constexpr bool blocked = !(N == 1 || M == 1 || static_cast<long>(M) * N * K <= detail::kLazyProductMacs);
   /// Scalars of the packed form (blocks padded to alignment); dst of pack()
   /// must be aligned to kTensorAlignBytes, as Tensor storage is.
-  static constexpr int size = blocked ? static_cast<int>(packed_size()) : M * K;
+  static constexpr int size = !blocked                     ? M * K
+                              : std::is_same_v<S, float> ? static_cast<int>(detail::sgemm_packed_a_size(M, K))
+                                                         : static_cast<int>(packed_size());
   /// dst (size scalars) = A in packed form (A unpacked, column-major, when !blocked).
   template <class DA>
   static void pack(const Eigen::MatrixBase<DA>& A, S* dst) {
@@ -328,6 +356,12 @@ struct PackedLhs {
     if constexpr (!blocked) {
       Eigen::Map<Eigen::Matrix<S, M, K>> unpacked(dst);
       unpacked = A;
+    } else if constexpr (std::is_same_v<S, float>) {
+      static_assert(static_cast<int>(Eigen::internal::traits<DA>::Flags & Eigen::DirectAccessBit) != 0,
+                    "PackedLhs::pack: A must be a map, block or transpose with direct memory access.");
+      eigen_assert(A.innerStride() == 1);
+      eigen_assert(reinterpret_cast<std::uintptr_t>(dst) % kTensorAlignBytes == 0);
+      detail::sgemm_pack_a(dst, detail::sgemm_operand(A), 0, 0, M, K);
     } else {
       static_assert(static_cast<int>(Eigen::internal::traits<DA>::Flags & Eigen::DirectAccessBit) != 0,
                     "PackedLhs::pack: A must be a map, block or transpose with direct memory access.");
@@ -358,6 +392,15 @@ struct PackedLhs {
     DC& C = out(C_);
     if constexpr (!blocked) {
       gemm(C, Eigen::Map<const Eigen::Matrix<S, M, K>>(packed), B, alpha, beta);
+    } else if constexpr (std::is_same_v<S, float>) {
+      static_assert(static_cast<int>(Eigen::internal::traits<DB>::Flags & Eigen::DirectAccessBit) != 0,
+                    "PackedLhs::product: B must be a map, block or transpose with direct memory access.");
+      eigen_assert(B.innerStride() == 1 && C.innerStride() == 1);
+      detail::scale_for_accumulate(C, beta);
+      // Every kernel sums each output in the same order whatever the column
+      // count, so this gives gemm()'s floats for any Nc (core/sgemm.hpp).
+      detail::sgemm(M, Nc, K, detail::SgemmOperand{nullptr, 0, 0}, detail::sgemm_operand(B), C.data(),
+                    C.outerStride(), alpha, packed);
     } else {
       static_assert(static_cast<int>(Eigen::internal::traits<DB>::Flags & Eigen::DirectAccessBit) != 0,
                     "PackedLhs::product: B must be a map, block or transpose with direct memory access.");

@@ -1,0 +1,333 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// pig's own single-precision GEMM: C += alpha * A * B on packed panels, with
+/// one summation order in every kernel. pig::gemm() sends its blocked float
+/// products here (core/gemm.hpp); doubles stay on Eigen's GEBP kernel.
+///
+/// Why not Eigen's kernel for float? On the project's Zen 5 machine Eigen
+/// 3.4's AVX-512 GEBP kernel reaches 131 GFLOP/s on a 1024^3 product, 57% of
+/// the 229 GFLOP/s a register-only FMA loop issues (bench/README.md), and the
+/// Small world-model update spends most of its time in it. A 32 x 12 register
+/// tile (24 accumulators, two A loads and twelve broadcasts per depth step)
+/// reaches 175-200 GFLOP/s on the update's shapes (BM_Sgemm in pig_bench).
+///
+/// The sum, the same in every kernel. The depth is cut into blocks of kKc
+/// (a constant, so the cut depends on K only, never on the machine or on the
+/// other extents); for each block, in order, and each output (i, j):
+///
+///     s = 0;  for k in the block, ascending:  s = fma(A(i, k), B(k, j), s)
+///     C(i, j) = fma(alpha, s, C(i, j))
+///
+/// The AVX-512 and AVX2 kernels do that in vector lanes; the portable kernel
+/// does it with std::fma. tests/core/test_gemm.cpp checks the three bit for
+/// bit, so a run gives the same floats on any CPU (the fastest kernel is
+/// chosen at run time, and the library imposes no flags), and the packing, the
+/// row and column blocking and PackedLhs's reuse of a packed A cannot change a
+/// bit either.
+///
+/// Layout. A is packed in panels of kMr = 32 rows: for each depth k the
+/// panel's 32 values of column k, contiguous (rows past M are zero). B is not
+/// packed: a tile broadcasts its 12 columns' values where they lie, column-
+/// or row-major. (Packing B cost as much as the product itself where A has
+/// few rows, as in the Winograd point products of 16-64 channels; a 12-column
+/// slice of depth 256 stays in L1 either way.)
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+#include <new>
+#include <type_traits>
+
+#include "pig/core/config.hpp"
+
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define PIG_SGEMM_X86 1
+#else
+#define PIG_SGEMM_X86 0
+#endif
+
+namespace pig {
+
+/// Which micro-kernel runs: the best the CPU has, or one named by a test.
+enum class SgemmKernel { Portable, Avx2, Avx512 };
+
+namespace detail {
+
+inline constexpr std::ptrdiff_t kSgemmMr = 32;  ///< rows of an A panel (two 16-float vectors)
+inline constexpr std::ptrdiff_t kSgemmNr = 12;  ///< columns of a B panel
+/// Depth block: a 32 x 256 A panel (32 KiB) and a 256 x 12 B panel (12 KiB)
+/// stay in Zen 5's 48 KiB L1 while a tile is summed.
+inline constexpr std::ptrdiff_t kSgemmKc = 256;
+/// Row block: the packed A block (256 x 256, 256 KiB) stays in the 1 MiB L2.
+inline constexpr std::ptrdiff_t kSgemmMc = 256;
+static_assert(kSgemmMc % kSgemmMr == 0, "sgemm's row block must hold whole panels");
+
+/// A strided view of a matrix operand: element (r, c) at p[r * rs + c * cs].
+struct SgemmOperand {
+  const float* p;
+  std::ptrdiff_t rs, cs;
+  const float* at(std::ptrdiff_t r, std::ptrdiff_t c) const { return p + r * rs + c * cs; }
+};
+
+inline std::ptrdiff_t sgemm_round_up(std::ptrdiff_t n, std::ptrdiff_t m) { return (n + m - 1) / m * m; }
+
+/// Packs rows [i0, i0 + rows) and depths [k0, k0 + depth) of A into
+/// ceil(rows / kMr) panels of kMr * depth floats each, at dst + panel * kMr * depth.
+inline void sgemm_pack_a(float* dst, const SgemmOperand& a, std::ptrdiff_t i0, std::ptrdiff_t k0,
+                         std::ptrdiff_t rows, std::ptrdiff_t depth) {
+  constexpr std::ptrdiff_t mr = kSgemmMr;
+  for (std::ptrdiff_t p = 0; p < rows; p += mr) {
+    float* panel = dst + (p / mr) * mr * depth;
+    const std::ptrdiff_t n = std::min(mr, rows - p);
+    if (a.rs == 1) {
+      // Column-major A: each depth's rows are contiguous.
+      for (std::ptrdiff_t k = 0; k < depth; ++k) {
+        const float* src = a.at(i0 + p, k0 + k);
+        float* d = panel + k * mr;
+        for (std::ptrdiff_t i = 0; i < n; ++i) d[i] = src[i];
+        for (std::ptrdiff_t i = n; i < mr; ++i) d[i] = 0.0f;
+      }
+    } else {
+      // Row-major A (a transposed map): read each row's depths contiguously.
+      for (std::ptrdiff_t i = 0; i < n; ++i) {
+        const float* src = a.at(i0 + p + i, k0);
+        for (std::ptrdiff_t k = 0; k < depth; ++k) panel[k * mr + i] = src[k * a.cs];
+      }
+      for (std::ptrdiff_t k = 0; k < depth; ++k)
+        for (std::ptrdiff_t i = n; i < mr; ++i) panel[k * mr + i] = 0.0f;
+    }
+  }
+}
+
+/// One tile: C (rows x cols, rows <= kMr, cols <= kNr, column j at c + j * ldc)
+/// = fma(alpha, A_panel * B_tile, C) over `depth` (the sum in the file comment).
+/// B is read in place: B_tile(k, j) = b[k * bk + j * bj].
+inline void sgemm_tile_portable(std::ptrdiff_t depth, const float* a, const float* b, std::ptrdiff_t bk,
+                                std::ptrdiff_t bj, float* c, std::ptrdiff_t ldc, std::ptrdiff_t rows,
+                                std::ptrdiff_t cols, float alpha) {
+  for (std::ptrdiff_t j = 0; j < cols; ++j)
+    for (std::ptrdiff_t i = 0; i < rows; ++i) {
+      float s = 0.0f;
+      for (std::ptrdiff_t k = 0; k < depth; ++k) s = std::fma(a[k * kSgemmMr + i], b[k * bk + j * bj], s);
+      c[j * ldc + i] = std::fma(alpha, s, c[j * ldc + i]);
+    }
+}
+
+#if PIG_SGEMM_X86
+/// The tile in AVX-512: V 16-row vectors (1 or 2) by NC columns, all in
+/// registers. ColB: B is column-major (bk == 1, bj its column stride), else
+/// row-major (bj == 1, bk its row stride); both are read where they lie.
+template <int V, int NC, bool ColB>
+__attribute__((target("avx512f"))) inline void sgemm_tile_avx512(std::ptrdiff_t depth, const float* a,
+                                                                 const float* b, std::ptrdiff_t ld, float* c,
+                                                                 std::ptrdiff_t ldc, std::ptrdiff_t rows,
+                                                                 float alpha) {
+  __m512 acc[V][NC];
+#pragma GCC unroll 2
+  for (int v = 0; v < V; ++v)
+#pragma GCC unroll 12
+    for (int j = 0; j < NC; ++j) acc[v][j] = _mm512_setzero_ps();
+  for (std::ptrdiff_t k = 0; k < depth; ++k) {
+    __m512 av[V];
+#pragma GCC unroll 2
+    for (int v = 0; v < V; ++v) av[v] = _mm512_load_ps(a + k * kSgemmMr + 16 * v);
+    const float* bk = ColB ? b + k : b + k * ld;
+#pragma GCC unroll 12
+    for (int j = 0; j < NC; ++j) {
+      const __m512 bj = _mm512_set1_ps(bk[ColB ? j * ld : j]);
+#pragma GCC unroll 2
+      for (int v = 0; v < V; ++v) acc[v][j] = _mm512_fmadd_ps(av[v], bj, acc[v][j]);
+    }
+  }
+  const __m512 al = _mm512_set1_ps(alpha);
+  __mmask16 mask[V];
+  for (int v = 0; v < V; ++v) {
+    const std::ptrdiff_t n = std::min<std::ptrdiff_t>(16, rows - 16 * v);
+    mask[v] = n >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << n) - 1u);
+  }
+#pragma GCC unroll 12
+  for (int j = 0; j < NC; ++j)
+#pragma GCC unroll 2
+    for (int v = 0; v < V; ++v) {
+      float* cj = c + j * ldc + 16 * v;
+      _mm512_mask_storeu_ps(cj, mask[v], _mm512_fmadd_ps(al, acc[v][j], _mm512_maskz_loadu_ps(mask[v], cj)));
+    }
+}
+
+/// The tile in AVX2: the 32 rows as up to four 8-row passes, each with NC
+/// accumulators (16 registers do not hold a whole tile); the same sums.
+template <int NC, bool ColB>
+__attribute__((target("avx2,fma"))) inline void sgemm_tile_avx2(std::ptrdiff_t depth, const float* a,
+                                                                const float* b, std::ptrdiff_t ld, float* c,
+                                                                std::ptrdiff_t ldc, std::ptrdiff_t rows,
+                                                                float alpha) {
+  const __m256 al = _mm256_set1_ps(alpha);
+  for (std::ptrdiff_t r0 = 0; r0 < rows; r0 += 8) {
+    __m256 acc[NC];
+#pragma GCC unroll 12
+    for (int j = 0; j < NC; ++j) acc[j] = _mm256_setzero_ps();
+    for (std::ptrdiff_t k = 0; k < depth; ++k) {
+      const __m256 av = _mm256_load_ps(a + k * kSgemmMr + r0);
+      const float* bk = ColB ? b + k : b + k * ld;
+#pragma GCC unroll 12
+      for (int j = 0; j < NC; ++j) acc[j] = _mm256_fmadd_ps(av, _mm256_broadcast_ss(bk + (ColB ? j * ld : j)), acc[j]);
+    }
+    const std::ptrdiff_t n = std::min<std::ptrdiff_t>(8, rows - r0);
+    if (n == 8) {
+      for (int j = 0; j < NC; ++j) {
+        float* cj = c + j * ldc + r0;
+        _mm256_storeu_ps(cj, _mm256_fmadd_ps(al, acc[j], _mm256_loadu_ps(cj)));
+      }
+    } else {
+      alignas(32) float lanes[8];
+      for (int j = 0; j < NC; ++j) {
+        float* cj = c + j * ldc + r0;
+        _mm256_store_ps(lanes, acc[j]);
+        for (std::ptrdiff_t i = 0; i < n; ++i) cj[i] = std::fma(alpha, lanes[i], cj[i]);
+      }
+    }
+  }
+}
+
+/// Calls f(std::integral_constant<int, NC>) for NC = cols (1 .. kNr).
+template <class F>
+inline void sgemm_with_cols(std::ptrdiff_t cols, F&& f) {
+  switch (cols) {
+    case 1: return f(std::integral_constant<int, 1>{});
+    case 2: return f(std::integral_constant<int, 2>{});
+    case 3: return f(std::integral_constant<int, 3>{});
+    case 4: return f(std::integral_constant<int, 4>{});
+    case 5: return f(std::integral_constant<int, 5>{});
+    case 6: return f(std::integral_constant<int, 6>{});
+    case 7: return f(std::integral_constant<int, 7>{});
+    case 8: return f(std::integral_constant<int, 8>{});
+    case 9: return f(std::integral_constant<int, 9>{});
+    case 10: return f(std::integral_constant<int, 10>{});
+    case 11: return f(std::integral_constant<int, 11>{});
+    default: return f(std::integral_constant<int, 12>{});
+  }
+}
+#endif
+
+inline bool sgemm_available(SgemmKernel k) {
+#if PIG_SGEMM_X86
+  if (k == SgemmKernel::Avx512) return __builtin_cpu_supports("avx512f");
+  if (k == SgemmKernel::Avx2) return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#endif
+  return k == SgemmKernel::Portable;
+}
+
+inline SgemmKernel sgemm_best() {
+  static const SgemmKernel best = sgemm_available(SgemmKernel::Avx512) ? SgemmKernel::Avx512
+                                  : sgemm_available(SgemmKernel::Avx2) ? SgemmKernel::Avx2
+                                                                       : SgemmKernel::Portable;
+  return best;
+}
+
+/// C (rows x cols at c, ldc) = fma(alpha, A_block * B_block, C): rows <= kMc
+/// of A packed in panels of kMr * depth (a_panel_stride floats apart), B
+/// (depth x cols) read in place from the strided view b.
+inline void sgemm_block(SgemmKernel kernel, std::ptrdiff_t rows, std::ptrdiff_t cols, std::ptrdiff_t depth,
+                        const float* a, std::ptrdiff_t a_panel_stride, const SgemmOperand& b, float* c,
+                        std::ptrdiff_t ldc, float alpha) {
+#if PIG_SGEMM_X86
+  const bool col_b = b.rs == 1;
+  const std::ptrdiff_t ld = col_b ? b.cs : b.rs;
+#endif
+  for (std::ptrdiff_t q = 0; q < cols; q += kSgemmNr) {
+    const std::ptrdiff_t nc = std::min(kSgemmNr, cols - q);
+    const float* bq = b.at(0, q);
+    for (std::ptrdiff_t p = 0; p < rows; p += kSgemmMr) {
+      const std::ptrdiff_t mr = std::min(kSgemmMr, rows - p);
+      const float* ap = a + (p / kSgemmMr) * a_panel_stride;
+      float* cp = c + q * ldc + p;
+#if PIG_SGEMM_X86
+      if (kernel == SgemmKernel::Avx512) {
+        sgemm_with_cols(nc, [&](auto n) {
+          constexpr int NC = decltype(n)::value;
+          if (col_b) {
+            if (mr > 16)
+              sgemm_tile_avx512<2, NC, true>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+            else
+              sgemm_tile_avx512<1, NC, true>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+          } else {
+            if (mr > 16)
+              sgemm_tile_avx512<2, NC, false>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+            else
+              sgemm_tile_avx512<1, NC, false>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+          }
+        });
+        continue;
+      }
+      if (kernel == SgemmKernel::Avx2) {
+        sgemm_with_cols(nc, [&](auto n) {
+          constexpr int NC = decltype(n)::value;
+          if (col_b)
+            sgemm_tile_avx2<NC, true>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+          else
+            sgemm_tile_avx2<NC, false>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+        });
+        continue;
+      }
+#endif
+      sgemm_tile_portable(depth, ap, bq, b.rs, b.cs, cp, ldc, mr, nc, alpha);
+    }
+  }
+}
+
+/// The packing buffer of sgemm(): one allocation per thread for the life of the thread.
+class SgemmScratch {
+ public:
+  static constexpr std::ptrdiff_t a_size = kSgemmMc * kSgemmKc;
+  static SgemmScratch& get() {
+    thread_local SgemmScratch s;
+    return s;
+  }
+  float* a() { return a_; }
+  ~SgemmScratch() { std::free(a_); }
+  SgemmScratch(const SgemmScratch&) = delete;
+  SgemmScratch& operator=(const SgemmScratch&) = delete;
+
+ private:
+  SgemmScratch() : a_(static_cast<float*>(std::aligned_alloc(kTensorAlignBytes, a_size * sizeof(float)))) {
+    if (a_ == nullptr) throw std::bad_alloc();
+  }
+  float* a_;
+};
+
+/// C (m x n, column-major, ldc) = fma(alpha, A * B, C) blockwise, the sum
+/// in the file comment; A (m x k) and B (k x n) are strided views, and B is
+/// read where it lies (row- or column-major).
+/// `packed_a`, when given, is A already packed by sgemm_pack_a over all its
+/// rows and its whole depth (PackedLhs), and A is not read.
+inline void sgemm(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const SgemmOperand& a,
+                  const SgemmOperand& b, float* c, std::ptrdiff_t ldc, float alpha, const float* packed_a = nullptr,
+                  SgemmKernel kernel = sgemm_best()) {
+  SgemmScratch& s = SgemmScratch::get();
+  for (std::ptrdiff_t pc = 0; pc < k; pc += kSgemmKc) {
+    const std::ptrdiff_t kc = std::min(kSgemmKc, k - pc);
+    const SgemmOperand bp{b.at(pc, 0), b.rs, b.cs};
+    for (std::ptrdiff_t ic = 0; ic < m; ic += kSgemmMc) {
+      const std::ptrdiff_t mc = std::min(kSgemmMc, m - ic);
+      if (packed_a != nullptr) {
+        // Panel ic / kMr of the whole-depth packing, depth offset pc.
+        sgemm_block(kernel, mc, n, kc, packed_a + ic * k + pc * kSgemmMr, kSgemmMr * k, bp, c + ic, ldc, alpha);
+      } else {
+        sgemm_pack_a(s.a(), a, ic, pc, mc, kc);
+        sgemm_block(kernel, mc, n, kc, s.a(), kSgemmMr * kc, bp, c + ic, ldc, alpha);
+      }
+    }
+  }
+}
+
+/// Floats of A (m x k) packed whole by sgemm_pack_a: rows rounded up to panels.
+inline constexpr std::ptrdiff_t sgemm_packed_a_size(std::ptrdiff_t m, std::ptrdiff_t k) {
+  return (m + kSgemmMr - 1) / kSgemmMr * kSgemmMr * k;
+}
+
+}  // namespace detail
+}  // namespace pig
