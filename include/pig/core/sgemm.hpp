@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 /// \file
-/// pig's own single-precision GEMM: C += alpha * A * B on packed panels, with
-/// one summation order in every kernel. pig::gemm() sends its blocked float
+/// pig's own single-precision GEMM: C += alpha * A * B with A packed in
+/// panels, and one summation order in every kernel. pig::gemm() sends its blocked float
 /// products here (core/gemm.hpp); doubles stay on Eigen's GEBP kernel.
 ///
 /// Why not Eigen's kernel for float? On the project's Zen 5 machine Eigen
@@ -10,10 +10,11 @@
 /// the 229 GFLOP/s a register-only FMA loop issues (bench/README.md), and the
 /// Small world-model update spends most of its time in it. A 32 x 12 register
 /// tile (24 accumulators, two A loads and twelve broadcasts per depth step)
-/// reaches 175-200 GFLOP/s on the update's shapes (BM_Sgemm in pig_bench).
+/// reaches about 200-210 GFLOP/s on the update's dense shapes (BM_Sgemm in
+/// pig_bench), and the update takes 11% less time (bench/README.md).
 ///
-/// The sum, the same in every kernel. The depth is cut into blocks of kKc
-/// (a constant, so the cut depends on K only, never on the machine or on the
+/// The sum, the same in every kernel. The depth is cut into blocks of
+/// kSgemmKc = 256 (a constant, so the cut depends on K only, never on the machine or on the
 /// other extents); for each block, in order, and each output (i, j):
 ///
 ///     s = 0;  for k in the block, ascending:  s = fma(A(i, k), B(k, j), s)
@@ -22,9 +23,9 @@
 /// The AVX-512 and AVX2 kernels do that in vector lanes; the portable kernel
 /// does it with std::fma. tests/core/test_gemm.cpp checks the three bit for
 /// bit, so a run gives the same floats on any CPU (the fastest kernel is
-/// chosen at run time, and the library imposes no flags), and the packing, the
-/// row and column blocking and PackedLhs's reuse of a packed A cannot change a
-/// bit either.
+/// chosen at run time, and the library imposes no flags), and neither the
+/// packing, nor the row blocking, nor PackedLhs's reuse of a packed A can
+/// change a bit.
 ///
 /// Layout. A is packed in panels of kMr = 32 rows: for each depth k the
 /// panel's 32 values of column k, contiguous (rows past M are zero). B is not
@@ -58,9 +59,9 @@ enum class SgemmKernel { Portable, Avx2, Avx512 };
 namespace detail {
 
 inline constexpr std::ptrdiff_t kSgemmMr = 32;  ///< rows of an A panel (two 16-float vectors)
-inline constexpr std::ptrdiff_t kSgemmNr = 12;  ///< columns of a B panel
-/// Depth block: a 32 x 256 A panel (32 KiB) and a 256 x 12 B panel (12 KiB)
-/// stay in Zen 5's 48 KiB L1 while a tile is summed.
+inline constexpr std::ptrdiff_t kSgemmNr = 12;  ///< columns of a tile
+/// Depth block: a 32 x 256 A panel (32 KiB) and the tile's 256 x 12 slice of
+/// B (12 KiB) stay in Zen 5's 48 KiB L1 while a tile is summed.
 inline constexpr std::ptrdiff_t kSgemmKc = 256;
 /// Row block: the packed A block (256 x 256, 256 KiB) stays in the 1 MiB L2.
 inline constexpr std::ptrdiff_t kSgemmMc = 256;
@@ -72,8 +73,6 @@ struct SgemmOperand {
   std::ptrdiff_t rs, cs;
   const float* at(std::ptrdiff_t r, std::ptrdiff_t c) const { return p + r * rs + c * cs; }
 };
-
-inline std::ptrdiff_t sgemm_round_up(std::ptrdiff_t n, std::ptrdiff_t m) { return (n + m - 1) / m * m; }
 
 /// Packs rows [i0, i0 + rows) and depths [k0, k0 + depth) of A into
 /// ceil(rows / kMr) panels of kMr * depth floats each, at dst + panel * kMr * depth.
