@@ -10,6 +10,7 @@
 #include "pig/core/math.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/sgemm.hpp"
+#include "pig/core/simd.hpp"
 #include "pig/core/tensor.hpp"
 #include "pig/core/tensor_set.hpp"
 

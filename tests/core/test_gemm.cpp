@@ -272,7 +272,7 @@ void check_sgemm_kernels(int m, int n, int k, bool ta, bool tb) {
                                           : pig::detail::SgemmOperand{b.data(), 1, k};
   int kernels = 0;
   for (pig::SgemmKernel kernel : {pig::SgemmKernel::Portable, pig::SgemmKernel::Avx2, pig::SgemmKernel::Avx512}) {
-    if (!pig::detail::sgemm_available(kernel)) continue;
+    if (!pig::simd_available(kernel)) continue;
     CAPTURE(static_cast<int>(kernel));
     ++kernels;
     std::vector<float> c = c0;

@@ -99,7 +99,7 @@ void check_product() {
         REQUIRE(std::abs(double(io->set.y_ref(i, j)) - s) <= (C + 2) * std::ldexp(mag, -24));
       }
     for (Bf16Kernel k : {Bf16Kernel::Avx2, Bf16Kernel::Avx512}) {
-      if (!pig::nn::detail::bf16_kernel_available(k)) continue;
+      if (!pig::simd_available(k)) continue;
       CAPTURE(static_cast<int>(k));
       io->set.y.map() = io->set.y0.map();
       m.product(io->set.x.map(), io->set.y.map(), acc, k);

@@ -43,18 +43,14 @@
 #include <type_traits>
 
 #include "pig/core/config.hpp"
+#include "pig/core/error.hpp"
+#include "pig/core/simd.hpp"
 
-#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
-#include <immintrin.h>
-#define PIG_SGEMM_X86 1
-#else
-#define PIG_SGEMM_X86 0
-#endif
 
 namespace pig {
 
 /// Which micro-kernel runs: the best the CPU has, or one named by a test.
-enum class SgemmKernel { Portable, Avx2, Avx512 };
+using SgemmKernel = SimdKernel;
 
 namespace detail {
 
@@ -116,7 +112,7 @@ inline void sgemm_tile_portable(std::ptrdiff_t depth, const float* a, const floa
     }
 }
 
-#if PIG_SGEMM_X86
+#if PIG_SIMD_X86
 /// The tile in AVX-512: V 16-row vectors (1 or 2) by NC columns, all in
 /// registers. ColB: B is column-major (bk == 1, bj its column stride), else
 /// row-major (bj == 1, bk its row stride); both are read where they lie.
@@ -212,28 +208,13 @@ inline void sgemm_with_cols(std::ptrdiff_t cols, F&& f) {
 }
 #endif
 
-inline bool sgemm_available(SgemmKernel k) {
-#if PIG_SGEMM_X86
-  if (k == SgemmKernel::Avx512) return __builtin_cpu_supports("avx512f");
-  if (k == SgemmKernel::Avx2) return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-#endif
-  return k == SgemmKernel::Portable;
-}
-
-inline SgemmKernel sgemm_best() {
-  static const SgemmKernel best = sgemm_available(SgemmKernel::Avx512) ? SgemmKernel::Avx512
-                                  : sgemm_available(SgemmKernel::Avx2) ? SgemmKernel::Avx2
-                                                                       : SgemmKernel::Portable;
-  return best;
-}
-
 /// C (rows x cols at c, ldc) = fma(alpha, A_block * B_block, C): rows <= kMc
 /// of A packed in panels of kMr * depth (a_panel_stride floats apart), B
 /// (depth x cols) read in place from the strided view b.
 inline void sgemm_block(SgemmKernel kernel, std::ptrdiff_t rows, std::ptrdiff_t cols, std::ptrdiff_t depth,
                         const float* a, std::ptrdiff_t a_panel_stride, const SgemmOperand& b, float* c,
                         std::ptrdiff_t ldc, float alpha) {
-#if PIG_SGEMM_X86
+#if PIG_SIMD_X86
   const bool col_b = b.rs == 1;
   const std::ptrdiff_t ld = col_b ? b.cs : b.rs;
 #endif
@@ -244,7 +225,7 @@ inline void sgemm_block(SgemmKernel kernel, std::ptrdiff_t rows, std::ptrdiff_t 
       const std::ptrdiff_t mr = std::min(kSgemmMr, rows - p);
       const float* ap = a + (p / kSgemmMr) * a_panel_stride;
       float* cp = c + q * ldc + p;
-#if PIG_SGEMM_X86
+#if PIG_SIMD_X86
       if (kernel == SgemmKernel::Avx512) {
         sgemm_with_cols(nc, [&](auto n) {
           constexpr int NC = decltype(n)::value;
@@ -305,7 +286,8 @@ class SgemmScratch {
 /// rows and its whole depth (PackedLhs), and A is not read.
 inline void sgemm(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const SgemmOperand& a,
                   const SgemmOperand& b, float* c, std::ptrdiff_t ldc, float alpha, const float* packed_a = nullptr,
-                  SgemmKernel kernel = sgemm_best()) {
+                  SgemmKernel kernel = simd_best()) {
+  PIG_CHECK(kernel == simd_best() || simd_available(kernel), "sgemm: this CPU lacks the requested kernel");
   SgemmScratch& s = SgemmScratch::get();
   for (std::ptrdiff_t pc = 0; pc < k; pc += kSgemmKc) {
     const std::ptrdiff_t kc = std::min(kSgemmKc, k - pc);

@@ -45,6 +45,7 @@
 #include <type_traits>
 
 #include "pig/core/error.hpp"
+#include "pig/core/simd.hpp"
 #include "pig/core/tensor.hpp"
 
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
@@ -74,7 +75,7 @@ inline float bf16_to_float(std::uint16_t b) {
 }
 
 /// Which product kernel runs: the best the CPU has, or one named by a test.
-enum class Bf16Kernel { Portable, Avx2, Avx512 };
+using Bf16Kernel = SimdKernel;
 
 namespace detail {
 
@@ -147,21 +148,6 @@ __attribute__((target("avx512f"))) inline void bf16_block_avx512(const std::uint
 }
 #endif
 
-inline bool bf16_kernel_available(Bf16Kernel k) {
-#if PIG_BF16_X86
-  if (k == Bf16Kernel::Avx512) return __builtin_cpu_supports("avx512f");
-  if (k == Bf16Kernel::Avx2) return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-#endif
-  return k == Bf16Kernel::Portable;
-}
-
-inline Bf16Kernel bf16_best_kernel() {
-  static const Bf16Kernel best = bf16_kernel_available(Bf16Kernel::Avx512) ? Bf16Kernel::Avx512
-                                 : bf16_kernel_available(Bf16Kernel::Avx2) ? Bf16Kernel::Avx2
-                                                                           : Bf16Kernel::Portable;
-  return best;
-}
-
 /// Deleter of storage from ::operator new[](bytes, std::align_val_t{64}).
 template <class T>
 struct AlignedDelete {
@@ -211,7 +197,7 @@ class Bf16Matrix {
   /// both float with contiguous columns.
   template <class X, class Y>
   void product(const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<Y>& y_, bool accumulate = false,
-               Bf16Kernel kernel = detail::bf16_best_kernel()) const {
+               Bf16Kernel kernel = simd_best()) const {
     static_assert(int(X::RowsAtCompileTime) == Cols && int(Y::RowsAtCompileTime) == Rows,
                   "Bf16Matrix::product: x must have Cols rows and y Rows rows.");
     static_assert(int(X::ColsAtCompileTime) == int(Y::ColsAtCompileTime), "Bf16Matrix::product: x and y need the same columns.");
@@ -220,7 +206,7 @@ class Bf16Matrix {
     static_assert(int(X::InnerStrideAtCompileTime) == 1 && int(Y::InnerStrideAtCompileTime) == 1,
                   "Bf16Matrix::product: x and y need contiguous columns.");
     Y& y = out(y_);
-    PIG_CHECK(detail::bf16_kernel_available(kernel), "Bf16Matrix::product: this CPU lacks the requested kernel");
+    PIG_CHECK(simd_available(kernel), "Bf16Matrix::product: this CPU lacks the requested kernel");
     for (Eigen::Index c = 0; c < x.cols(); ++c) {
       const float* xc = x.derived().data() + c * x.derived().outerStride();
       float* yc = y.data() + c * y.outerStride();
