@@ -343,8 +343,9 @@ struct PackedLhs {
   /// Whether product() uses the packed panels: the shapes gemm() sends to
   /// Eigen's GEBP kernel. Matrix-vector and tiny products read A in place.
   static constexpr bool blocked = !(N == 1 || M == 1 || static_cast<long>(M) * N * K <= detail::kLazyProductMacs);
-  /// Scalars of the packed form (blocks padded to alignment); dst of pack()
-  /// must be aligned to kTensorAlignBytes, as Tensor storage is.
+  /// Scalars of the packed form (float: rows padded to whole 32-row panels;
+  /// double: blocks padded to alignment); dst of pack() must be aligned to
+  /// kTensorAlignBytes, as Tensor storage is.
   static constexpr int size = !blocked                     ? M * K
                               : std::is_same_v<S, float> ? static_cast<int>(detail::sgemm_packed_a_size(M, K))
                                                          : static_cast<int>(packed_size());
@@ -356,26 +357,24 @@ struct PackedLhs {
     if constexpr (!blocked) {
       Eigen::Map<Eigen::Matrix<S, M, K>> unpacked(dst);
       unpacked = A;
-    } else if constexpr (std::is_same_v<S, float>) {
-      static_assert(static_cast<int>(Eigen::internal::traits<DA>::Flags & Eigen::DirectAccessBit) != 0,
-                    "PackedLhs::pack: A must be a map, block or transpose with direct memory access.");
-      eigen_assert(A.innerStride() == 1);
-      eigen_assert(reinterpret_cast<std::uintptr_t>(dst) % kTensorAlignBytes == 0);
-      detail::sgemm_pack_a(dst, detail::sgemm_operand(A), 0, 0, M, K);
     } else {
       static_assert(static_cast<int>(Eigen::internal::traits<DA>::Flags & Eigen::DirectAccessBit) != 0,
                     "PackedLhs::pack: A must be a map, block or transpose with direct memory access.");
       eigen_assert(A.innerStride() == 1);
-      constexpr int Order = DA::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
-      using Mapper = Eigen::internal::const_blas_data_mapper<S, Eigen::Index, Order>;
-      Eigen::internal::gemm_pack_lhs<S, Eigen::Index, Mapper, Traits::mr, Traits::LhsProgress,
-                                     typename Traits::LhsPacket4Packing, Order>
-          pack_lhs;
-      const Mapper lhs(A.derived().data(), A.outerStride());
       eigen_assert(reinterpret_cast<std::uintptr_t>(dst) % kTensorAlignBytes == 0);
-      each_block([&](Eigen::Index i2, Eigen::Index k2, Eigen::Index amc, Eigen::Index akc, Eigen::Index offset) {
-        pack_lhs(dst + offset, lhs.getSubMapper(i2, k2), akc, amc);
-      });
+      if constexpr (std::is_same_v<S, float>) {
+        detail::sgemm_pack_a(dst, detail::sgemm_operand(A), 0, 0, M, K);
+      } else {
+        constexpr int Order = DA::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
+        using Mapper = Eigen::internal::const_blas_data_mapper<S, Eigen::Index, Order>;
+        Eigen::internal::gemm_pack_lhs<S, Eigen::Index, Mapper, Traits::mr, Traits::LhsProgress,
+                                       typename Traits::LhsPacket4Packing, Order>
+            pack_lhs;
+        const Mapper lhs(A.derived().data(), A.outerStride());
+        each_block([&](Eigen::Index i2, Eigen::Index k2, Eigen::Index amc, Eigen::Index akc, Eigen::Index offset) {
+          pack_lhs(dst + offset, lhs.getSubMapper(i2, k2), akc, amc);
+        });
+      }
     }
   }
 
@@ -392,39 +391,37 @@ struct PackedLhs {
     DC& C = out(C_);
     if constexpr (!blocked) {
       gemm(C, Eigen::Map<const Eigen::Matrix<S, M, K>>(packed), B, alpha, beta);
-    } else if constexpr (std::is_same_v<S, float>) {
-      static_assert(static_cast<int>(Eigen::internal::traits<DB>::Flags & Eigen::DirectAccessBit) != 0,
-                    "PackedLhs::product: B must be a map, block or transpose with direct memory access.");
-      eigen_assert(B.innerStride() == 1 && C.innerStride() == 1);
-      detail::scale_for_accumulate(C, beta);
-      // Every kernel sums each output in the same order whatever the column
-      // count, so this gives gemm()'s floats for any Nc (core/sgemm.hpp).
-      detail::sgemm(M, Nc, K, detail::SgemmOperand{nullptr, 0, 0}, detail::sgemm_operand(B), C.data(),
-                    C.outerStride(), alpha, packed);
     } else {
       static_assert(static_cast<int>(Eigen::internal::traits<DB>::Flags & Eigen::DirectAccessBit) != 0,
                     "PackedLhs::product: B must be a map, block or transpose with direct memory access.");
       eigen_assert(B.innerStride() == 1 && C.innerStride() == 1);
       detail::scale_for_accumulate(C, beta);
-      constexpr int RhsOrder = DB::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
-      using RhsMapper = Eigen::internal::const_blas_data_mapper<S, Eigen::Index, RhsOrder>;
-      using ResMapper = Eigen::internal::blas_data_mapper<S, Eigen::Index, Eigen::ColMajor, Eigen::Unaligned, 1>;
-      Eigen::internal::gemm_pack_rhs<S, Eigen::Index, RhsMapper, Traits::nr, RhsOrder> pack_rhs;
-      Eigen::internal::gebp_kernel<S, S, Eigen::Index, ResMapper, Traits::mr, Traits::nr, false, false> gebp;
-      const RhsMapper rhs(B.derived().data(), B.outerStride());
-      const ResMapper res(C.data(), C.outerStride());
-      const Eigen::Index nc = std::min<Eigen::Index>(kBlocks.nc, Nc);
-      S* blockB = detail::GemmScratch<S>::get().b();
-      // The loop of Eigen's general_matrix_matrix_product::run (sequential
-      // path), with A's panels read from `packed` instead of packed here.
-      const bool pack_rhs_once = kBlocks.mc != M && kBlocks.kc == K && nc == Nc;
-      each_block([&](Eigen::Index i2, Eigen::Index k2, Eigen::Index amc, Eigen::Index akc, Eigen::Index offset) {
-        for (Eigen::Index j2 = 0; j2 < Nc; j2 += nc) {
-          const Eigen::Index anc = std::min<Eigen::Index>(j2 + nc, Nc) - j2;
-          if (!pack_rhs_once || i2 == 0) pack_rhs(blockB, rhs.getSubMapper(k2, j2), akc, anc);
-          gebp(res.getSubMapper(i2, j2), packed + offset, blockB, amc, akc, anc, alpha);
-        }
-      });
+      if constexpr (std::is_same_v<S, float>) {
+        // Every kernel sums each output in the same order whatever the column
+        // count, so this gives gemm()'s floats for any Nc (core/sgemm.hpp).
+        detail::sgemm(M, Nc, K, detail::SgemmOperand{nullptr, 0, 0}, detail::sgemm_operand(B), C.data(),
+                      C.outerStride(), alpha, packed);
+      } else {
+        constexpr int RhsOrder = DB::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
+        using RhsMapper = Eigen::internal::const_blas_data_mapper<S, Eigen::Index, RhsOrder>;
+        using ResMapper = Eigen::internal::blas_data_mapper<S, Eigen::Index, Eigen::ColMajor, Eigen::Unaligned, 1>;
+        Eigen::internal::gemm_pack_rhs<S, Eigen::Index, RhsMapper, Traits::nr, RhsOrder> pack_rhs;
+        Eigen::internal::gebp_kernel<S, S, Eigen::Index, ResMapper, Traits::mr, Traits::nr, false, false> gebp;
+        const RhsMapper rhs(B.derived().data(), B.outerStride());
+        const ResMapper res(C.data(), C.outerStride());
+        const Eigen::Index nc = std::min<Eigen::Index>(kBlocks.nc, Nc);
+        S* blockB = detail::GemmScratch<S>::get().b();
+        // The loop of Eigen's general_matrix_matrix_product::run (sequential
+        // path), with A's panels read from `packed` instead of packed here.
+        const bool pack_rhs_once = kBlocks.mc != M && kBlocks.kc == K && nc == Nc;
+        each_block([&](Eigen::Index i2, Eigen::Index k2, Eigen::Index amc, Eigen::Index akc, Eigen::Index offset) {
+          for (Eigen::Index j2 = 0; j2 < Nc; j2 += nc) {
+            const Eigen::Index anc = std::min<Eigen::Index>(j2 + nc, Nc) - j2;
+            if (!pack_rhs_once || i2 == 0) pack_rhs(blockB, rhs.getSubMapper(k2, j2), akc, anc);
+            gebp(res.getSubMapper(i2, j2), packed + offset, blockB, amc, akc, anc, alpha);
+          }
+        });
+      }
     }
   }
 };

@@ -146,7 +146,7 @@ inline void bf16_dot_portable(const std::uint32_t* w, const Bf16Operand& x, floa
   }
 }
 
-#if PIG_BF16_X86
+#if PIG_SIMD_X86
 /// One register tile: R panels (16 R rows) by NC columns from j0, every pair.
 template <int R, int NC>
 __attribute__((target("avx512f,avx512bf16"))) inline void bf16_dot_tile(const std::uint32_t* w, const Bf16Operand& x,
@@ -194,7 +194,7 @@ inline void bf16_dot_group(const std::uint32_t* w, const Bf16Operand& x, float* 
 #endif
 
 inline bool bf16_dot_available(Bf16DotKernel k) {
-#if PIG_BF16_X86
+#if PIG_SIMD_X86
   if (k == Bf16DotKernel::Avx512Bf16) return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bf16");
 #endif
   return k == Bf16DotKernel::Portable;
@@ -264,7 +264,7 @@ class Bf16Panels {
     PIG_CHECK(detail::bf16_dot_available(kernel), "Bf16Panels::product: this CPU lacks the requested kernel");
     PIG_CHECK(x.pairs() == pairs, "Bf16Panels::product: the operand's depth is not the matrix's");
     PIG_CHECK(ldy >= M, "Bf16Panels::product: a column stride is shorter than the column");
-#if PIG_BF16_X86
+#if PIG_SIMD_X86
     if (kernel == Bf16DotKernel::Avx512Bf16) {
       // Register tiles of at most 16 accumulators: 4 panels by 4 columns
       // where there are few columns (the weights are then read once), else

@@ -48,13 +48,6 @@
 #include "pig/core/simd.hpp"
 #include "pig/core/tensor.hpp"
 
-#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
-#include <immintrin.h>
-#define PIG_BF16_X86 1
-#else
-#define PIG_BF16_X86 0
-#endif
-
 namespace pig::nn {
 
 /// The bits of the bf16 nearest to f (ties to even); NaN stays NaN.
@@ -93,7 +86,7 @@ inline void bf16_block_portable(const std::uint16_t* w, int cols, const float* x
   }
 }
 
-#if PIG_BF16_X86
+#if PIG_SIMD_X86
 __attribute__((target("avx2,fma"))) inline __m256 bf16_load8(const std::uint16_t* p) {
   return _mm256_castsi256_ps(
       _mm256_slli_epi32(_mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))), 16));
@@ -214,7 +207,7 @@ class Bf16Matrix {
         const std::uint16_t* w = w_.get() + static_cast<std::size_t>(b) * Cols * 16;
         const int n = Rows - b * 16 < 16 ? Rows - b * 16 : 16;
         switch (kernel) {
-#if PIG_BF16_X86
+#if PIG_SIMD_X86
           case Bf16Kernel::Avx512:
             detail::bf16_block_avx512(w, Cols, xc, yc + b * 16, n, accumulate);
             break;
