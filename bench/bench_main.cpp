@@ -4,6 +4,9 @@
 #include <Eigen/Core>
 #include <benchmark/benchmark.h>
 
+#include <type_traits>
+#include <vector>
+
 #include "pig/core/gemm.hpp"
 
 #include "bench_util.hpp"
@@ -70,6 +73,48 @@ PIG_BENCH_SGEMM(256, 1024, 2304, false, false, "AB");
 PIG_BENCH_SGEMM(2304, 1024, 256, true, false, "AtB");
 PIG_BENCH_SGEMM(256, 2304, 1024, false, true, "ABt");
 #undef PIG_BENCH_SGEMM
+
+// The seven matrix-vector products of a Small float control step, in order
+// (img_in 256 x 258, GRU 768 x 512, posterior 256 x 2304 and 256 x 256, actor
+// 256 x 512, 256 x 256, 4 x 256): 5.25 MB of weights, more than the 1 MiB L2,
+// so they stream from L3 as in a step. pig: pig::gemm (detail::sgemv);
+// eigen: Eigen's matrix-vector product, which gemm() used before.
+template <bool Pig>
+void BM_Sgemv(benchmark::State& state) {
+  constexpr int shapes[7][2] = {{256, 258}, {768, 512}, {256, 2304}, {256, 256}, {256, 512}, {256, 256}, {4, 256}};
+  std::vector<Eigen::MatrixXf> w;
+  std::vector<Eigen::VectorXf> x, y;
+  double flops = 0;
+  for (const auto& s : shapes) {
+    w.push_back(Eigen::MatrixXf::Random(s[0], s[1]));
+    x.push_back(Eigen::VectorXf::Random(s[1]));
+    y.push_back(Eigen::VectorXf::Zero(s[0]));
+    flops += 2.0 * s[0] * s[1];
+  }
+  auto layer = [&](auto m, auto k, std::size_t i) {
+    Eigen::Map<const Eigen::Matrix<float, decltype(m)::value, decltype(k)::value>> wm(w[i].data());
+    Eigen::Map<const Eigen::Matrix<float, decltype(k)::value, 1>> xm(x[i].data());
+    Eigen::Map<Eigen::Matrix<float, decltype(m)::value, 1>> ym(y[i].data());
+    if constexpr (Pig)
+      pig::gemm(ym, wm, xm);
+    else
+      ym.noalias() = wm * xm;
+  };
+  using I = std::integral_constant<int, 256>;
+  pig::bench::run(state, flops, [&] {
+    layer(I{}, std::integral_constant<int, 258>{}, 0);
+    layer(std::integral_constant<int, 768>{}, std::integral_constant<int, 512>{}, 1);
+    layer(I{}, std::integral_constant<int, 2304>{}, 2);
+    layer(I{}, I{}, 3);
+    layer(I{}, std::integral_constant<int, 512>{}, 4);
+    layer(I{}, I{}, 5);
+    layer(std::integral_constant<int, 4>{}, I{}, 6);
+    benchmark::DoNotOptimize(y.back().data());
+  });
+  state.counters["GB/s"] = benchmark::Counter(4.0 * flops / 2.0, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK_TEMPLATE(BM_Sgemv, true)->Name("BM_Sgemv/step/pig")->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_Sgemv, false)->Name("BM_Sgemv/step/eigen")->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

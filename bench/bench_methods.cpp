@@ -8,8 +8,9 @@
 //                                        (Twisted Imagination for the PIG methods)
 //   BM_ControllerStep/Small              one deploy::Controller::step from a 64x64
 //                                        frame (uint8 -> encoder -> posterior -> actor)
-//   BM_ControllerLatency/Small           the same step() after an untimed prepare()
-//                                        (the prior step run between frames)
+//   BM_ControllerLatency/Small/manual_time  the same step() after an untimed
+//                                        prepare() (the prior step run between frames),
+//                                        timed by steady_clock around step() alone
 //   BM_Controller{Step,Latency}/Small/bf16  the same with nn::Weights::Bf16: the
 //                                        dense layers on bf16 copies of their weights
 //   BM_Controller{Step,Latency}/Small/bf16conv  the same with nn::Weights::Bf16Conv:
@@ -188,13 +189,12 @@ struct ControllerRig {
 template <pig::nn::Weights Wt>
 void controller_step(benchmark::State& state) {
   static const auto r = std::make_unique<ControllerRig<Wt>>();
-  pig::bench::run(
+  pig::bench::run_sampled<false>(
       state, F::policy_flops(F::encoder_macs().total, F::embed_size()),
       [&] {
         if (r->t++ % 250 == 0) r->ctl->reset();  // an episode of 250 agent steps
-        benchmark::DoNotOptimize(r->ctl->step(r->frame.get()));
       },
-      10);
+      [&] { benchmark::DoNotOptimize(r->ctl->step(r->frame.get())); }, 10);
 }
 void BM_ControllerStep_Small(benchmark::State& state) { controller_step<pig::nn::Weights::Float>(state); }
 void BM_ControllerStep_SmallBf16(benchmark::State& state) { controller_step<pig::nn::Weights::Bf16>(state); }
@@ -211,7 +211,7 @@ BENCHMARK(BM_ControllerStep_SmallBf16Conv)
 template <pig::nn::Weights Wt>
 void controller_latency(benchmark::State& state) {
   static const auto r = std::make_unique<ControllerRig<Wt>>();
-  pig::bench::run(
+  pig::bench::run_sampled<true>(
       state, F::policy_flops(F::encoder_macs().total, F::embed_size()) - 2 * F::img_step_macs(),
       [&] {
         if (r->t++ % 250 == 0) r->ctl->reset();
@@ -222,10 +222,17 @@ void controller_latency(benchmark::State& state) {
 void BM_ControllerLatency_Small(benchmark::State& state) { controller_latency<pig::nn::Weights::Float>(state); }
 void BM_ControllerLatency_SmallBf16(benchmark::State& state) { controller_latency<pig::nn::Weights::Bf16>(state); }
 void BM_ControllerLatency_SmallBf16Conv(benchmark::State& state) { controller_latency<pig::nn::Weights::Bf16Conv>(state); }
-BENCHMARK(BM_ControllerLatency_Small)->Name("BM_ControllerLatency/Small")->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_ControllerLatency_SmallBf16)->Name("BM_ControllerLatency/Small/bf16")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ControllerLatency_Small)
+    ->Name("BM_ControllerLatency/Small")
+    ->Unit(benchmark::kMicrosecond)
+    ->UseManualTime();
+BENCHMARK(BM_ControllerLatency_SmallBf16)
+    ->Name("BM_ControllerLatency/Small/bf16")
+    ->Unit(benchmark::kMicrosecond)
+    ->UseManualTime();
 BENCHMARK(BM_ControllerLatency_SmallBf16Conv)
     ->Name("BM_ControllerLatency/Small/bf16conv")
-    ->Unit(benchmark::kMicrosecond);
+    ->Unit(benchmark::kMicrosecond)
+    ->UseManualTime();
 
 }  // namespace

@@ -228,7 +228,7 @@ PolicyRig<P, WM, Wt>& policy_rig() {
 template <class P, class WM, pig::nn::Weights Wt = pig::nn::Weights::Float>
 void policy_step(benchmark::State& state, double flops) {
   auto& rig = policy_rig<P, WM, Wt>();
-  pig::bench::run(state, flops, [&] { rig.step(); }, 10);
+  pig::bench::run_sampled<false>(state, flops, [] {}, [&] { rig.step(); }, 10);
 }
 
 void BM_PolicyStep_Small(benchmark::State& state) {

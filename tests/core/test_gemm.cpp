@@ -294,8 +294,16 @@ TEST_CASE("sgemm: every kernel gives the floats of the documented sum, bit for b
   check_sgemm_kernels(40, 26, 513, true, false);
   check_sgemm_kernels(33, 25, 300, false, true);
   check_sgemm_kernels(35, 14, 257, true, true);
+  // Narrow tiles (at most kSgemmNarrow columns) take two panels at once: a
+  // whole pair, a pair with a short second panel, and a lone last panel.
+  for (int n : {1, 4, 6, 7}) {
+    check_sgemm_kernels(64, n, 40, false, false);
+    check_sgemm_kernels(97, n, 300, false, true);
+    check_sgemm_kernels(128, n, 256, true, false);
+  }
   // Several row blocks (256 rows) and column blocks (3072 columns).
   check_sgemm_kernels(530, 20, 40, false, false);
+  check_sgemm_kernels(530, 3, 40, false, false);
   check_sgemm_kernels(9, 3100, 30, false, true);
   // The sum is the definition's, not any other order: summing the depth
   // blocks in one chain instead changes some floats of a long product.
@@ -315,6 +323,82 @@ TEST_CASE("sgemm: every kernel gives the floats of the documented sum, bit for b
       }
     CHECK(differ > 0);
   }
+}
+
+namespace {
+
+/// detail::sgemv with every kernel the CPU has on a column-major A (m x k,
+/// leading dimension lda >= m) and x read with stride xs: the definition's
+/// floats for n = 1, bit for bit, the rows past m of A's columns untouched.
+void check_sgemv_kernels(int m, int k, int lda, int xs) {
+  CAPTURE(m);
+  CAPTURE(k);
+  CAPTURE(lda);
+  CAPTURE(xs);
+  pig::Rng rng(m * 5 + k * 3 + lda + xs);
+  std::vector<float> a(static_cast<std::size_t>(lda) * k), x(static_cast<std::size_t>(k) * xs), y0(m);
+  for (float& v : a) v = static_cast<float>(rng.normal());
+  for (float& v : x) v = static_cast<float>(rng.normal());
+  for (float& v : y0) v = static_cast<float>(rng.normal());
+  std::vector<float> ad(static_cast<std::size_t>(m) * k), xd(k);
+  for (int d = 0; d < k; ++d) {
+    for (int i = 0; i < m; ++i) ad[static_cast<std::size_t>(d) * m + i] = a[static_cast<std::size_t>(d) * lda + i];
+    xd[d] = x[static_cast<std::size_t>(d) * xs];
+  }
+  const float alpha = -1.25f;
+  const std::vector<float> want = sgemm_definition(m, 1, k, ad, false, xd, false, y0, alpha);
+  int kernels = 0;
+  for (pig::SgemmKernel kernel : {pig::SgemmKernel::Portable, pig::SgemmKernel::Avx2, pig::SgemmKernel::Avx512}) {
+    if (!pig::simd_available(kernel)) continue;
+    CAPTURE(static_cast<int>(kernel));
+    ++kernels;
+    std::vector<float> y = y0;
+    y.push_back(7.0f);  // a guard past the end of y
+    pig::detail::sgemv(m, k, a.data(), lda, x.data(), xs, y.data(), alpha, kernel);
+    CHECK(std::memcmp(y.data(), want.data(), sizeof(float) * m) == 0);
+    CHECK(y[static_cast<std::size_t>(m)] == 7.0f);
+  }
+  CHECK(kernels >= 1);
+}
+
+}  // namespace
+
+TEST_CASE("sgemv: every kernel gives sgemm's floats for one column, bit for bit") {
+  // Row tails of the 8- and 16-float vectors and of a pass (kSgemvRows);
+  // depths of one, two and three blocks with partial last blocks.
+  for (int m : {1, 7, 8, 9, 16, 17, 63, 64, 65, 255, 256, 257, 768})
+    for (int k : {1, 19, 256, 300, 513}) check_sgemv_kernels(m, k, m, 1);
+  // A block of a taller matrix (lda > m) and a strided x (a row of a matrix).
+  check_sgemv_kernels(100, 300, 130, 1);
+  check_sgemv_kernels(40, 70, 40, 3);
+}
+
+TEST_CASE("gemm: a float matrix-vector product is sgemm's column, and N = 1 products agree") {
+  // gemm(y, W, x) takes detail::sgemv; its floats are those of the column of a
+  // batched product gemm(Y, W, X) with x as one of X's columns, and beta
+  // scales y first.
+  constexpr int M = 40, K = 300, N = 5;
+  pig::Rng rng(11);
+  Eigen::Matrix<float, M, K> w;
+  Eigen::Matrix<float, K, N> xs;
+  for (int i = 0; i < w.size(); ++i) w.data()[i] = static_cast<float>(rng.normal());
+  for (int i = 0; i < xs.size(); ++i) xs.data()[i] = static_cast<float>(rng.normal());
+  Eigen::Matrix<float, M, N> ys = Eigen::Matrix<float, M, N>::Zero();
+  pig::gemm(ys, w, xs);
+  for (int j = 0; j < N; ++j) {
+    Eigen::Matrix<float, M, 1> y;
+    y.setConstant(std::numeric_limits<float>::quiet_NaN());  // beta = 0 ignores y
+    pig::gemm(y, w, xs.col(j));
+    CHECK(std::memcmp(y.data(), ys.col(j).data(), sizeof(float) * M) == 0);
+  }
+  Eigen::Matrix<float, M, 1> y = Eigen::Matrix<float, M, 1>::Ones(), want;
+  pig::gemm(y, w, xs.col(2), 0.5f, 2.0f);
+  want = Eigen::Matrix<float, M, 1>::Constant(2.0f);
+  pig::detail::sgemv(M, K, w.data(), M, xs.col(2).data(), 1, want.data(), 0.5f);
+  CHECK(std::memcmp(y.data(), want.data(), sizeof(float) * M) == 0);
+  // And against the product in double: the same sum, not merely the same bits.
+  const Eigen::Matrix<double, M, 1> ref = 0.5 * (w.cast<double>() * xs.col(2).cast<double>()).array() + 2.0;
+  CHECK((y.cast<double>() - ref).cwiseAbs().maxCoeff() < 1e-3);
 }
 
 }  // namespace test_gemm

@@ -6,8 +6,9 @@
 ///
 /// Float products that gemm() blocks run pig's own kernel (core/sgemm.hpp):
 /// faster than Eigen's on the project's machine, and summed in one documented
-/// order on every CPU. Doubles (the gradient checks) run Eigen's GEBP kernel
-/// as below.
+/// order on every CPU. Float matrix-vector products with a column-major A
+/// (the layers of a batch-1 step) run its sgemv on the same sum. Doubles (the
+/// gradient checks) run Eigen's GEBP kernel as below.
 ///
 /// Why not `C.noalias() = A * B` on fixed-size maps? For fixed sizes Eigen
 /// picks a blocking object whose packing buffers are arrays of
@@ -32,8 +33,9 @@
 /// Operands are any Eigen expressions with direct linear access and unit inner
 /// stride: Maps of Tensors, their blocks of whole columns, and `.transpose()`
 /// of those (a transposed column-major map is row-major; the kernel reads it
-/// in place). Matrix-vector products (one column) and tiny products go through
-/// Eigen's own allocation-free paths instead.
+/// in place). Other matrix-vector products (one column with a row-major A, one
+/// row, or doubles) and tiny products go through Eigen's own allocation-free
+/// paths instead.
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -214,6 +216,18 @@ SgemmOperand sgemm_operand(const Eigen::MatrixBase<D>& m) {
     return {m.derived().data(), 1, m.outerStride()};
 }
 
+/// Whether gemm(C, A, B) is a float matrix-vector product that runs
+/// detail::sgemv: one column, A column-major and B and C with direct access
+/// and unit inner strides known at compile time (maps, columns, blocks);
+/// other matrix-vector products stay on Eigen's.
+template <class DC, class DA, class DB>
+inline constexpr bool gemv_form =
+    std::is_same_v<typename DC::Scalar, float> && DC::ColsAtCompileTime == 1 && !DA::IsRowMajor &&
+    static_cast<int>(Eigen::internal::traits<DA>::Flags & Eigen::DirectAccessBit) != 0 &&
+    static_cast<int>(Eigen::internal::traits<DB>::Flags & Eigen::DirectAccessBit) != 0 &&
+    static_cast<int>(Eigen::internal::traits<DC>::Flags & Eigen::DirectAccessBit) != 0 &&
+    DA::InnerStrideAtCompileTime == 1 && DC::InnerStrideAtCompileTime == 1;
+
 /// Below this many multiply-adds a coefficient-based (lazy) product beats
 /// packing; Eigen uses a similar cut-off (EIGEN_GEMM_TO_COEFFBASED_THRESHOLD).
 inline constexpr long kLazyProductMacs = 20 * 20 * 20;
@@ -244,7 +258,11 @@ void gemm(const Eigen::MatrixBase<DC>& C_, const Eigen::MatrixBase<DA>& A, const
   static_assert(DB::ColsAtCompileTime == N, "gemm: columns of B must equal columns of C.");
   static_assert(!DC::IsRowMajor || M == 1, "gemm: C must be column-major.");
   DC& C = out(C_);
-  if constexpr (N == 1 || M == 1 || static_cast<long>(M) * N * K <= detail::kLazyProductMacs) {
+  if constexpr (detail::gemv_form<DC, DA, DB>) {
+    // A float matrix-vector product on sgemm's sum (core/sgemm.hpp).
+    detail::scale_for_accumulate(C, beta);
+    detail::sgemv(M, K, A.derived().data(), A.outerStride(), B.derived().data(), B.innerStride(), C.data(), alpha);
+  } else if constexpr (N == 1 || M == 1 || static_cast<long>(M) * N * K <= detail::kLazyProductMacs) {
     // Matrix-vector and tiny products: Eigen's fixed-size paths allocate
     // nothing and keep only vector-sized temporaries.
     if (beta == S(0)) {

@@ -27,6 +27,9 @@
 /// packing, nor the row blocking, nor PackedLhs's reuse of a packed A can
 /// change a bit.
 ///
+/// Matrix-vector products (n = 1) take sgemv() below: the same sum, on A where
+/// it lies, so a batch-1 layer gives the floats of one column of a batched one.
+///
 /// Layout. A is packed in panels of kMr = 32 rows: for each depth k the
 /// panel's 32 values of column k, contiguous (rows past M are zero). B is not
 /// packed: a tile broadcasts its 12 columns' values where they lie, column-
@@ -62,6 +65,9 @@ inline constexpr std::ptrdiff_t kSgemmKc = 256;
 /// Row block: the packed A block (256 x 256, 256 KiB) stays in the 1 MiB L2.
 inline constexpr std::ptrdiff_t kSgemmMc = 256;
 static_assert(kSgemmMc % kSgemmMr == 0, "sgemm's row block must hold whole panels");
+/// Tiles of at most this many columns run two panels at once in AVX-512
+/// (4 x 6 accumulators, four A vectors and a broadcast fit the 32 registers).
+inline constexpr int kSgemmNarrow = 6;
 
 /// A strided view of a matrix operand: element (r, c) at p[r * rs + c * cs].
 struct SgemmOperand {
@@ -116,25 +122,30 @@ inline void sgemm_tile_portable(std::ptrdiff_t depth, const float* a, const floa
 /// The tile in AVX-512: V 16-row vectors (1 or 2) by NC columns, all in
 /// registers. ColB: B is column-major (bk == 1, bj its column stride), else
 /// row-major (bj == 1, bk its row stride); both are read where they lie.
+/// V = 4 is two panels at once (the second at a + ps, rows past 32 in it):
+/// where a tile has few columns, 8 accumulators leave the FMA chains' latency
+/// exposed, and 16 cover it (the encoder's last stage at batch 1 multiplies
+/// its 9 Winograd point kernels by 4 columns).
 template <int V, int NC, bool ColB>
 __attribute__((target("avx512f"))) inline void sgemm_tile_avx512(std::ptrdiff_t depth, const float* a,
                                                                  const float* b, std::ptrdiff_t ld, float* c,
                                                                  std::ptrdiff_t ldc, std::ptrdiff_t rows,
-                                                                 float alpha) {
+                                                                 float alpha, std::ptrdiff_t ps = 0) {
+  static_assert(V == 1 || V == 2 || V == 4, "sgemm tile: one panel (1 or 2 vectors) or two panels (4 vectors)");
   __m512 acc[V][NC];
-#pragma GCC unroll 2
+#pragma GCC unroll 4
   for (int v = 0; v < V; ++v)
 #pragma GCC unroll 12
     for (int j = 0; j < NC; ++j) acc[v][j] = _mm512_setzero_ps();
   for (std::ptrdiff_t k = 0; k < depth; ++k) {
     __m512 av[V];
-#pragma GCC unroll 2
-    for (int v = 0; v < V; ++v) av[v] = _mm512_load_ps(a + k * kSgemmMr + 16 * v);
+#pragma GCC unroll 4
+    for (int v = 0; v < V; ++v) av[v] = _mm512_load_ps(a + (v / 2) * ps + k * kSgemmMr + 16 * (v % 2));
     const float* bk = ColB ? b + k : b + k * ld;
 #pragma GCC unroll 12
     for (int j = 0; j < NC; ++j) {
       const __m512 bj = _mm512_set1_ps(bk[ColB ? j * ld : j]);
-#pragma GCC unroll 2
+#pragma GCC unroll 4
       for (int v = 0; v < V; ++v) acc[v][j] = _mm512_fmadd_ps(av[v], bj, acc[v][j]);
     }
   }
@@ -142,11 +153,11 @@ __attribute__((target("avx512f"))) inline void sgemm_tile_avx512(std::ptrdiff_t 
   __mmask16 mask[V];
   for (int v = 0; v < V; ++v) {
     const std::ptrdiff_t n = std::min<std::ptrdiff_t>(16, rows - 16 * v);
-    mask[v] = n >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << n) - 1u);
+    mask[v] = n >= 16 ? __mmask16(0xFFFF) : n <= 0 ? __mmask16(0) : __mmask16((1u << n) - 1u);
   }
 #pragma GCC unroll 12
   for (int j = 0; j < NC; ++j)
-#pragma GCC unroll 2
+#pragma GCC unroll 4
     for (int v = 0; v < V; ++v) {
       float* cj = c + j * ldc + 16 * v;
       _mm512_mask_storeu_ps(cj, mask[v], _mm512_fmadd_ps(al, acc[v][j], _mm512_maskz_loadu_ps(mask[v], cj)));
@@ -227,8 +238,19 @@ inline void sgemm_block(SgemmKernel kernel, std::ptrdiff_t rows, std::ptrdiff_t 
       float* cp = c + q * ldc + p;
 #if PIG_SIMD_X86
       if (kernel == SgemmKernel::Avx512) {
+        // Narrow tiles take two panels at once (sgemm_tile_avx512's comment).
+        const bool pair = nc <= kSgemmNarrow && rows - p > kSgemmMr;
         sgemm_with_cols(nc, [&](auto n) {
           constexpr int NC = decltype(n)::value;
+          if constexpr (NC <= kSgemmNarrow) {
+            if (pair) {
+              if (col_b)
+                sgemm_tile_avx512<4, NC, true>(depth, ap, bq, ld, cp, ldc, rows - p, alpha, a_panel_stride);
+              else
+                sgemm_tile_avx512<4, NC, false>(depth, ap, bq, ld, cp, ldc, rows - p, alpha, a_panel_stride);
+              return;
+            }
+          }
           if (col_b) {
             if (mr > 16)
               sgemm_tile_avx512<2, NC, true>(depth, ap, bq, ld, cp, ldc, mr, alpha);
@@ -241,6 +263,7 @@ inline void sgemm_block(SgemmKernel kernel, std::ptrdiff_t rows, std::ptrdiff_t 
               sgemm_tile_avx512<1, NC, false>(depth, ap, bq, ld, cp, ldc, mr, alpha);
           }
         });
+        if (pair) p += kSgemmMr;
         continue;
       }
       if (kernel == SgemmKernel::Avx2) {
@@ -303,6 +326,115 @@ inline void sgemm(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const Sg
       }
     }
   }
+}
+
+/// Rows of y one AVX-512 matrix-vector pass sums: sixteen 16-float vectors,
+/// so that a 256-row weight matrix streams from memory column after
+/// column. Passes of 64 rows (four vectors, each column read in four
+/// strided sweeps) made the Small controller step slower, not faster, in
+/// place, though not in a loop over the same layers alone (bench/README.md).
+inline constexpr std::ptrdiff_t kSgemvRows = 256;
+
+/// y (m) = fma(alpha, A x, y) for a column-major A (m x k, column j at
+/// a + j * lda) and x (x[d * xs]): sgemm()'s sum with n = 1 (the file
+/// comment), without packing A. A batch-1 step's layers are matrix-vector
+/// products whose weights stream from L3 once per call, so reading A where it
+/// lies, column by column, is the whole cost; and the same sum as sgemm keeps
+/// a batch-1 product's floats those of any column of a batched one.
+inline void sgemv(std::ptrdiff_t m, std::ptrdiff_t k, const float* a, std::ptrdiff_t lda, const float* x,
+                  std::ptrdiff_t xs, float* y, float alpha, SgemmKernel kernel = simd_best());
+
+namespace sgemv_kernels {
+
+inline void portable(std::ptrdiff_t m, std::ptrdiff_t k, const float* a, std::ptrdiff_t lda, const float* x,
+                     std::ptrdiff_t xs, float* y, float alpha) {
+  for (std::ptrdiff_t i = 0; i < m; ++i)
+    for (std::ptrdiff_t k0 = 0; k0 < k; k0 += kSgemmKc) {
+      const std::ptrdiff_t kc = std::min(kSgemmKc, k - k0);
+      float s = 0.0f;
+      for (std::ptrdiff_t d = k0; d < k0 + kc; ++d) s = std::fma(a[d * lda + i], x[d * xs], s);
+      y[i] = std::fma(alpha, s, y[i]);
+    }
+}
+
+#if PIG_SIMD_X86
+__attribute__((target("avx512f"))) inline void avx512(std::ptrdiff_t m, std::ptrdiff_t k, const float* a,
+                                                      std::ptrdiff_t lda, const float* x, std::ptrdiff_t xs,
+                                                      float* y, float alpha) {
+  constexpr int V = static_cast<int>(kSgemvRows / 16);
+  const __m512 al = _mm512_set1_ps(alpha);
+  for (std::ptrdiff_t r0 = 0; r0 < m; r0 += kSgemvRows) {
+    __mmask16 mask[V];
+    for (int v = 0; v < V; ++v) {
+      const std::ptrdiff_t n = std::min<std::ptrdiff_t>(16, m - r0 - 16 * v);
+      mask[v] = n >= 16 ? __mmask16(0xFFFF) : n <= 0 ? __mmask16(0) : __mmask16((1u << n) - 1u);
+    }
+    for (std::ptrdiff_t k0 = 0; k0 < k; k0 += kSgemmKc) {
+      const std::ptrdiff_t kc = std::min(kSgemmKc, k - k0);
+      __m512 acc[V];
+#pragma GCC unroll 16
+      for (int v = 0; v < V; ++v) acc[v] = _mm512_setzero_ps();
+      const float* col = a + k0 * lda + r0;
+      for (std::ptrdiff_t d = 0; d < kc; ++d, col += lda) {
+        const __m512 xd = _mm512_set1_ps(x[(k0 + d) * xs]);
+#pragma GCC unroll 16
+        for (int v = 0; v < V; ++v) acc[v] = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(mask[v], col + 16 * v), xd, acc[v]);
+      }
+#pragma GCC unroll 16
+      for (int v = 0; v < V; ++v) {
+        float* yv = y + r0 + 16 * v;
+        _mm512_mask_storeu_ps(yv, mask[v], _mm512_fmadd_ps(al, acc[v], _mm512_maskz_loadu_ps(mask[v], yv)));
+      }
+    }
+  }
+}
+
+/// The AVX2 pass: 32 rows as four 8-float vectors; the rows past the last
+/// whole vector by std::fma, in the same order.
+__attribute__((target("avx2,fma"))) inline void avx2(std::ptrdiff_t m, std::ptrdiff_t k, const float* a,
+                                                     std::ptrdiff_t lda, const float* x, std::ptrdiff_t xs,
+                                                     float* y, float alpha) {
+  constexpr int V = 4;
+  const __m256 al = _mm256_set1_ps(alpha);
+  const std::ptrdiff_t whole = m / 8 * 8;
+  for (std::ptrdiff_t r0 = 0; r0 < whole; r0 += 8 * V) {
+    const int nv = static_cast<int>(std::min<std::ptrdiff_t>(V, (whole - r0) / 8));
+    for (std::ptrdiff_t k0 = 0; k0 < k; k0 += kSgemmKc) {
+      const std::ptrdiff_t kc = std::min(kSgemmKc, k - k0);
+      __m256 acc[V] = {_mm256_setzero_ps(), _mm256_setzero_ps(), _mm256_setzero_ps(), _mm256_setzero_ps()};
+      const float* col = a + k0 * lda + r0;
+      if (nv == V) {
+        for (std::ptrdiff_t d = 0; d < kc; ++d, col += lda) {
+          const __m256 xd = _mm256_set1_ps(x[(k0 + d) * xs]);
+#pragma GCC unroll 4
+          for (int v = 0; v < V; ++v) acc[v] = _mm256_fmadd_ps(_mm256_loadu_ps(col + 8 * v), xd, acc[v]);
+        }
+      } else {
+        for (std::ptrdiff_t d = 0; d < kc; ++d, col += lda) {
+          const __m256 xd = _mm256_set1_ps(x[(k0 + d) * xs]);
+          for (int v = 0; v < nv; ++v) acc[v] = _mm256_fmadd_ps(_mm256_loadu_ps(col + 8 * v), xd, acc[v]);
+        }
+      }
+      for (int v = 0; v < nv; ++v) {
+        float* yv = y + r0 + 8 * v;
+        _mm256_storeu_ps(yv, _mm256_fmadd_ps(al, acc[v], _mm256_loadu_ps(yv)));
+      }
+    }
+  }
+  if (whole < m) portable(m - whole, k, a + whole, lda, x, xs, y + whole, alpha);
+}
+#endif
+
+}  // namespace sgemv_kernels
+
+inline void sgemv(std::ptrdiff_t m, std::ptrdiff_t k, const float* a, std::ptrdiff_t lda, const float* x,
+                  std::ptrdiff_t xs, float* y, float alpha, SgemmKernel kernel) {
+  PIG_CHECK(kernel == simd_best() || simd_available(kernel), "sgemv: this CPU lacks the requested kernel");
+#if PIG_SIMD_X86
+  if (kernel == SgemmKernel::Avx512) return sgemv_kernels::avx512(m, k, a, lda, x, xs, y, alpha);
+  if (kernel == SgemmKernel::Avx2) return sgemv_kernels::avx2(m, k, a, lda, x, xs, y, alpha);
+#endif
+  sgemv_kernels::portable(m, k, a, lda, x, xs, y, alpha);
 }
 
 /// Floats of A (m x k) packed whole by sgemm_pack_a: rows rounded up to panels.
