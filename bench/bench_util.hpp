@@ -37,34 +37,12 @@ void run(benchmark::State& state, double flops_per_iter, Body&& body, int warmup
   set_counters(state, flops_per_iter, a1 - a0);
 }
 
-/// The same with an untimed setup() before each body() (under Pause/ResumeTiming).
-/// allocs counts setup() and body() alone: Pause/ResumeTiming may allocate.
-template <class Setup, class Body>
-void run(benchmark::State& state, double flops_per_iter, Setup&& setup, Body&& body, int warmup) {
-  for (int i = 0; i < warmup; ++i) {
-    setup();
-    body();
-  }
-  std::uint64_t allocs = 0;
-  for (auto _ : state) {
-    state.PauseTiming();
-    std::uint64_t a0 = pig::test::alloc_count();
-    setup();
-    allocs += pig::test::alloc_count() - a0;
-    state.ResumeTiming();
-    a0 = pig::test::alloc_count();
-    body();
-    benchmark::ClobberMemory();
-    allocs += pig::test::alloc_count() - a0;
-  }
-  set_counters(state, flops_per_iter, allocs);
-}
-
-/// Times body() alone with steady_clock after an untimed setup() each time,
-/// and adds the 50th and 90th percentiles of body()'s durations as the
-/// counters p50_us and p90_us. Manual (for benchmarks registered with
+/// Runs setup() then body() once per iteration, times body() alone with
+/// steady_clock, and adds the 50th and 90th percentiles of those durations as
+/// the counters p50_us and p90_us. Manual (for benchmarks registered with
 /// UseManualTime(), whose names Google Benchmark suffixes /manual_time): the
-/// benchmark's time is the mean of those durations, setup() excluded. Why not
+/// benchmark's time is the mean of those durations, setup() excluded; else it
+/// is Google Benchmark's own, over setup() and body(). Why not
 /// Pause/ResumeTiming: on the project's VMs a pause and resume costs more than
 /// 10 us and showed up in the timed step (BM_ControllerLatency read 3 us under
 /// BM_ControllerStep, whose prior step alone takes 18 us). Why the

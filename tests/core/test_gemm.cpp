@@ -248,6 +248,20 @@ std::vector<float> sgemm_definition(int m, int n, int k, const std::vector<float
   return c;
 }
 
+/// Calls f(kernel) for every kernel form this CPU runs, with the kernel
+/// captured for failure messages; returns how many ran.
+template <class F>
+int each_kernel(F&& f) {
+  int kernels = 0;
+  for (pig::SgemmKernel kernel : {pig::SgemmKernel::Portable, pig::SgemmKernel::Avx2, pig::SgemmKernel::Avx512}) {
+    if (!pig::simd_available(kernel)) continue;
+    CAPTURE(static_cast<int>(kernel));
+    ++kernels;
+    f(kernel);
+  }
+  return kernels;
+}
+
 /// detail::sgemm with every kernel the CPU has, on A (m x k) and B (k x n),
 /// each column-major or transposed (row-major): the definition's floats, bit
 /// for bit.
@@ -270,16 +284,11 @@ void check_sgemm_kernels(int m, int n, int k, bool ta, bool tb) {
                                           : pig::detail::SgemmOperand{a.data(), 1, m};
   const pig::detail::SgemmOperand bv = tb ? pig::detail::SgemmOperand{b.data(), n, 1}
                                           : pig::detail::SgemmOperand{b.data(), 1, k};
-  int kernels = 0;
-  for (pig::SgemmKernel kernel : {pig::SgemmKernel::Portable, pig::SgemmKernel::Avx2, pig::SgemmKernel::Avx512}) {
-    if (!pig::simd_available(kernel)) continue;
-    CAPTURE(static_cast<int>(kernel));
-    ++kernels;
-    std::vector<float> c = c0;
-    pig::detail::sgemm(m, n, k, av, bv, c.data(), m, alpha, nullptr, kernel);
-    CHECK(std::memcmp(c.data(), want.data(), sizeof(float) * c.size()) == 0);
-  }
-  CHECK(kernels >= 1);
+  CHECK(each_kernel([&](pig::SgemmKernel kernel) {
+          std::vector<float> c = c0;
+          pig::detail::sgemm(m, n, k, av, bv, c.data(), m, alpha, nullptr, kernel);
+          CHECK(std::memcmp(c.data(), want.data(), sizeof(float) * c.size()) == 0);
+        }) >= 1);
 }
 
 }  // namespace
@@ -347,18 +356,13 @@ void check_sgemv_kernels(int m, int k, int lda, int xs) {
   }
   const float alpha = -1.25f;
   const std::vector<float> want = sgemm_definition(m, 1, k, ad, false, xd, false, y0, alpha);
-  int kernels = 0;
-  for (pig::SgemmKernel kernel : {pig::SgemmKernel::Portable, pig::SgemmKernel::Avx2, pig::SgemmKernel::Avx512}) {
-    if (!pig::simd_available(kernel)) continue;
-    CAPTURE(static_cast<int>(kernel));
-    ++kernels;
-    std::vector<float> y = y0;
-    y.push_back(7.0f);  // a guard past the end of y
-    pig::detail::sgemv(m, k, a.data(), lda, x.data(), xs, y.data(), alpha, kernel);
-    CHECK(std::memcmp(y.data(), want.data(), sizeof(float) * m) == 0);
-    CHECK(y[static_cast<std::size_t>(m)] == 7.0f);
-  }
-  CHECK(kernels >= 1);
+  CHECK(each_kernel([&](pig::SgemmKernel kernel) {
+          std::vector<float> y = y0;
+          y.push_back(7.0f);  // a guard past the end of y
+          pig::detail::sgemv(m, k, a.data(), lda, x.data(), xs, y.data(), alpha, kernel);
+          CHECK(std::memcmp(y.data(), want.data(), sizeof(float) * m) == 0);
+          CHECK(y[static_cast<std::size_t>(m)] == 7.0f);
+        }) >= 1);
 }
 
 }  // namespace

@@ -151,10 +151,7 @@ __attribute__((target("avx512f"))) inline void sgemm_tile_avx512(std::ptrdiff_t 
   }
   const __m512 al = _mm512_set1_ps(alpha);
   __mmask16 mask[V];
-  for (int v = 0; v < V; ++v) {
-    const std::ptrdiff_t n = std::min<std::ptrdiff_t>(16, rows - 16 * v);
-    mask[v] = n >= 16 ? __mmask16(0xFFFF) : n <= 0 ? __mmask16(0) : __mmask16((1u << n) - 1u);
-  }
+  for (int v = 0; v < V; ++v) mask[v] = simd_lanes16(rows - 16 * v);
 #pragma GCC unroll 12
   for (int j = 0; j < NC; ++j)
 #pragma GCC unroll 4
@@ -365,10 +362,7 @@ __attribute__((target("avx512f"))) inline void avx512(std::ptrdiff_t m, std::ptr
   const __m512 al = _mm512_set1_ps(alpha);
   for (std::ptrdiff_t r0 = 0; r0 < m; r0 += kSgemvRows) {
     __mmask16 mask[V];
-    for (int v = 0; v < V; ++v) {
-      const std::ptrdiff_t n = std::min<std::ptrdiff_t>(16, m - r0 - 16 * v);
-      mask[v] = n >= 16 ? __mmask16(0xFFFF) : n <= 0 ? __mmask16(0) : __mmask16((1u << n) - 1u);
-    }
+    for (int v = 0; v < V; ++v) mask[v] = simd_lanes16(m - r0 - 16 * v);
     for (std::ptrdiff_t k0 = 0; k0 < k; k0 += kSgemmKc) {
       const std::ptrdiff_t kc = std::min(kSgemmKc, k - k0);
       __m512 acc[V];

@@ -14,6 +14,8 @@
 #define PIG_SIMD_X86 0
 #endif
 
+#include <cstddef>
+
 namespace pig {
 
 /// A kernel form: plain C++ (std::fma), AVX2 with FMA, or AVX-512F.
@@ -35,5 +37,14 @@ inline SimdKernel simd_best() {
                                                                     : SimdKernel::Portable;
   return best;
 }
+
+#if PIG_SIMD_X86
+/// The lanes of a 16-float vector that hold data when n values are left from
+/// its first (all for n >= 16, none for n <= 0): the mask of the masked loads
+/// and stores at the end of a row range.
+inline __mmask16 simd_lanes16(std::ptrdiff_t n) {
+  return n >= 16 ? __mmask16(0xFFFF) : n <= 0 ? __mmask16(0) : __mmask16((1u << n) - 1u);
+}
+#endif
 
 }  // namespace pig

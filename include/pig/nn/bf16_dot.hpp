@@ -48,6 +48,7 @@
 #include <new>
 
 #include "pig/core/error.hpp"
+#include "pig/core/simd.hpp"
 #include "pig/nn/bf16_matrix.hpp"
 
 namespace pig::nn {
@@ -168,8 +169,7 @@ __attribute__((target("avx512f,avx512bf16"))) inline void bf16_dot_tile(const st
       }
     }
   for (int r = 0; r < R; ++r) {
-    const int n = rows - 16 * r;
-    const __mmask16 m = static_cast<__mmask16>(n >= 16 ? 0xffffu : n <= 0 ? 0u : (1u << n) - 1u);
+    const __mmask16 m = simd_lanes16(rows - 16 * r);
     for (int c = 0; c < NC; ++c) _mm512_mask_storeu_ps(y + static_cast<std::ptrdiff_t>(c) * ldy + 16 * r, m, acc[r][c]);
   }
 }

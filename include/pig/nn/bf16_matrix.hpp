@@ -133,7 +133,7 @@ __attribute__((target("avx512f"))) inline void bf16_block_avx512(const std::uint
   }
   for (int k = c4; k < cols; ++k) s0 = _mm512_fmadd_ps(bf16_load16(w + k * 16), _mm512_set1_ps(x[k]), s0);
   const __m512 v = _mm512_add_ps(_mm512_add_ps(s0, s1), _mm512_add_ps(s2, s3));
-  const __mmask16 m = static_cast<__mmask16>(n >= 16 ? 0xffffu : (1u << n) - 1u);
+  const __mmask16 m = simd_lanes16(n);
   if (accumulate)
     _mm512_mask_storeu_ps(y, m, _mm512_add_ps(_mm512_maskz_loadu_ps(m, y), v));
   else
