@@ -235,7 +235,8 @@ void BM_ConvLayerForwardBackward(benchmark::State& state) {
 
 using pig::nn::ConvAlgo;
 // The Small encoder's stages 1-3 and decoder's stages 0-2 (stage 0 of the
-// encoder and the decoder's last stage have 3 image channels and stay on im2col).
+// encoder and the decoder's last stage have 3 image channels and stay off
+// Winograd: the encoder's runs in the direct form, below).
 template <ConvAlgo A>
 using Enc1 = pig::nn::Conv2D<S, 32, 32, 16, 32, A>;
 template <ConvAlgo A>
@@ -281,5 +282,30 @@ PIG_BENCH_CONV_PACKED(Enc3, "enc3_8x8x64-128");
 PIG_BENCH_CONV_LAYER(Dec0, "dec0_4x4x128-64");
 PIG_BENCH_CONV_LAYER(Dec1, "dec1_8x8x64-32");
 PIG_BENCH_CONV_LAYER(Dec2, "dec2_16x16x32-16");
+
+// The encoder's first stage (3 image channels, 64x64 -> 32x32x16) at batch 1
+// with its kernel packed once: as Conv2D runs it (the direct form,
+// k4s2_direct.hpp, on an AVX-512 CPU; im2col elsewhere) and as the im2col
+// product it replaces, whose floats the direct form gives. `direct` reads 1
+// where the direct form ran.
+using Enc0 = pig::nn::Conv2D<S, 64, 64, 3, 16>;
+void BM_Enc0Forward(benchmark::State& state) {
+  auto b = std::make_unique<LayerBench<Enc0, 1>>();
+  b->prepare();
+  pig::bench::run(state, 2 * layer_macs<Enc0>(), [&] { b->forward_prepared(); });
+  state.counters["direct"] = Enc0::Direct::available() ? 1 : 0;
+}
+void BM_Enc0ForwardIm2col(benchmark::State& state) {
+  auto b = std::make_unique<LayerBench<Enc0, 1>>();
+  b->prepare();
+  auto& c = b->ws.set;
+  pig::bench::run(state, 2 * layer_macs<Enc0>(), [&] {
+    Eigen::Map<pig::nn::detail::Mat<S, Enc0::K, Enc0::P>, Eigen::AlignedMax> col(c.col.data);
+    Enc0::gather<1>(b->in.set.x.map(), col);
+    Enc0::KernelPack<1>::product(pig::nn::detail::view_as_mut<16, Enc0::P>(b->out.set.x.map()), c.kp.data, col);
+  });
+}
+BENCHMARK(BM_Enc0Forward)->Name("BM_Conv/enc0_64x64x3-16/forward1_packed")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Enc0ForwardIm2col)->Name("BM_Conv/enc0_64x64x3-16/im2col/forward1_packed")->Unit(benchmark::kMicrosecond);
 
 }  // namespace

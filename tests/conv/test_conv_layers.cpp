@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -16,6 +18,7 @@
 #include "pig/nn/channel_norm.hpp"
 #include "pig/nn/conv2d.hpp"
 #include "pig/nn/conv_transpose2d.hpp"
+#include "pig/nn/winograd_k4s2.hpp"
 
 namespace test_conv_layers {
 
@@ -74,6 +77,80 @@ void check_conv_forward() {
     REQUIRE(ref.size() == std::size_t(L::out_size));
     CHECK(max_err(io->set.y, b, ref) < tol_for<S>() * 16 * Cin);
   }
+}
+
+/// The direct form of the first stage (k4s2_direct.hpp) against Conv2D's
+/// im2col product of x - shift, bit for bit: that product is what
+/// forward_prepared computes where the direct form does not run. The scratch
+/// is filled with NaN first, so a plane border left unwritten shows.
+template <int H, int W, int Cin, int Cout, int B, ConvAlgo Algo = ConvAlgo::Auto>
+void check_direct_form() {
+  using L = pig::nn::Conv2D<float, H, W, Cin, Cout, Algo>;
+  static_assert(L::template direct<B>, "the direct form covers this shape");
+  constexpr int Nb = L::template block<B>, P = L::P, K = L::K;
+  auto p = std::make_unique<Bound<typename L::Params>>();
+  auto io = std::make_unique<Bound<IO<float, L::in_size, L::out_size, B>>>();
+  auto xs = std::make_unique<Bound<IO<float, L::in_size, L::out_size, 1>>>();
+  auto c = std::make_unique<Bound<typename L::template Cache<B>>>();
+  pig::Rng rng(H * 1000 + W * 100 + Cin * 10 + Cout + B);
+  pig::test::fill_uniform(p->set.w.data, p->set.w.size, rng);
+  pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng);
+  L::prepare_forward(p->set, c->set);
+  if (!L::Direct::available()) {
+    MESSAGE("no AVX-512 on this CPU: the direct form does not run, and forward_direct must say so");
+    CHECK_FALSE(L::forward_direct(io->set.x.map().template leftCols<Nb>(), 0.5f,
+                                  io->set.y.map().template leftCols<Nb>(), c->set));
+    return;
+  }
+  for (const float shift : {0.0f, 0.5f}) {
+    CAPTURE(shift);
+    // Reference, image by image: x - shift, its patch matrix, the packed product.
+    std::vector<float> ref(std::size_t(L::out_size) * B);
+    for (int b = 0; b < B; ++b) {
+      xs->set.x.map() = io->set.x.map().col(b).array() - shift;
+      Eigen::Map<pig::nn::detail::Mat<float, K, P>, Eigen::AlignedMax> col(c->set.col.data);
+      L::template gather<1>(xs->set.x.map(), col);
+      L::template KernelPack<B>::product(pig::nn::detail::view_as_mut<Cout, P>(xs->set.y.map()), c->set.kp.data, col);
+      std::copy(xs->set.y.data, xs->set.y.data + L::out_size, ref.begin() + std::ptrdiff_t(b) * L::out_size);
+    }
+    c->set.col.flat().setConstant(std::numeric_limits<float>::quiet_NaN());
+    io->set.y.flat().setConstant(1e30f);
+    for (int b0 = 0; b0 + Nb <= B; b0 += Nb)
+      REQUIRE(L::forward_direct(io->set.x.map().template middleCols<Nb>(b0), shift,
+                                io->set.y.map().template middleCols<Nb>(b0), c->set));
+    if constexpr (B % Nb != 0)
+      REQUIRE(L::forward_direct(io->set.x.map().template rightCols<B % Nb>(), shift,
+                                io->set.y.map().template rightCols<B % Nb>(), c->set));
+    int differ = 0;
+    for (int i = 0; i < L::out_size * B; ++i) differ += std::memcmp(&ref[std::size_t(i)], io->set.y.data + i, 4) != 0;
+    CHECK(differ == 0);
+  }
+  // forward() takes the direct form with shift 0.
+  L::forward(p->set, io->set.x.map(), io->set.y.map(), c->set);
+  for (int b = 0; b < B; ++b) {
+    xs->set.x.map() = io->set.x.map().col(b);
+    Eigen::Map<pig::nn::detail::Mat<float, K, P>, Eigen::AlignedMax> col(c->set.col.data);
+    L::template gather<1>(xs->set.x.map(), col);
+    L::template KernelPack<B>::product(pig::nn::detail::view_as_mut<Cout, P>(xs->set.y.map()), c->set.kp.data, col);
+    CHECK(std::memcmp(xs->set.y.data, io->set.y.data + std::ptrdiff_t(b) * L::out_size, sizeof(float) * L::out_size) ==
+          0);
+  }
+}
+
+/// WinogradK4S2's chunked input transform against its whole-tile form, bit
+/// for bit, over N images (border tiles included).
+template <class S, int H, int W, int C, int Cf, int N>
+void check_chunked_input_transform() {
+  using Wn = pig::nn::detail::WinogradK4S2<S, H, W, C, Cf>;
+  static_assert(C % Wn::kChunk == 0, "the chunked form covers this shape");
+  std::vector<S> x(static_cast<std::size_t>(H * W * C * N)), a(static_cast<std::size_t>(Wn::v_per_image * N)), b(a.size());
+  pig::Rng rng(H * 100 + W * 10 + C + N);
+  pig::test::fill_uniform(x.data(), static_cast<int>(x.size()), rng);
+  std::fill(a.begin(), a.end(), S(1e30));
+  std::fill(b.begin(), b.end(), S(-1e30));
+  Wn::template transform_input_chunked<N>(x.data(), H * W * C, a.data());
+  Wn::template transform_input_tiles<N>(x.data(), H * W * C, b.data());
+  CHECK(std::memcmp(a.data(), b.data(), sizeof(S) * a.size()) == 0);
 }
 
 template <class S, int H, int W, int Cin, int Cout, bool Bias, int B, ConvAlgo Algo = ConvAlgo::Auto>
@@ -173,6 +250,33 @@ TEST_CASE("conv2d: forward matches the naive SAME convolution") {
     check_conv_forward<float, 16, 16, 16, 8, 11, ConvAlgo::Im2col>();
   }
   SUBCASE("float 3 -> 16, 64x64, batch 1 (the encoder's first stage)") { check_conv_forward<float, 64, 64, 3, 16, 1>(); }
+}
+
+TEST_CASE("conv2d: the direct first-stage form gives the im2col product's floats, bit for bit") {
+  static_assert(pig::nn::Conv2D<float, 64, 64, 3, 16>::direct<1>, "the Small encoder's first stage runs direct");
+  static_assert(!pig::nn::Conv2D<float, 16, 16, 3, 4>::direct<1>, "4 channels out (Tiny) stay on im2col");
+  static_assert(!pig::nn::Conv2D<float, 32, 32, 16, 32>::direct<1>, "a Winograd layer is not direct");
+  static_assert(!pig::nn::Conv2D<double, 64, 64, 3, 16>::direct<1>, "double stays on im2col");
+  SUBCASE("3 -> 16, 64x64, batch 1 (Small)") { check_direct_form<64, 64, 3, 16, 1>(); }
+  SUBCASE("3 -> 32, 64x64, batch 2 (Paper: two channel groups)") { check_direct_form<64, 64, 3, 32, 2>(); }
+  SUBCASE("2 -> 48, 32x32, batch 3 (a second kernel panel, one 16-pixel vector per row)") {
+    check_direct_form<32, 32, 2, 48, 3>();
+  }
+  SUBCASE("3 -> 16, 32x64 (non-square), batch 7: a block of 5 and a tail of 2") {
+    static_assert(pig::nn::Conv2D<float, 32, 64, 3, 16>::block<7> == 5, "expects a 5 + 2 block split");
+    check_direct_form<32, 64, 3, 16, 7>();
+  }
+  SUBCASE("1 -> 16, 16x32, batch 2 (one input channel)") { check_direct_form<16, 32, 1, 16, 2>(); }
+  SUBCASE("16 -> 16, 32x32, Im2col: the whole 256-deep block") {
+    check_direct_form<32, 32, 16, 16, 1, ConvAlgo::Im2col>();
+  }
+}
+
+TEST_CASE("winograd: the chunked input transform gives the whole-tile transform's floats, bit for bit") {
+  SUBCASE("32x32x16, 2 images (the Small encoder's stage 1)") { check_chunked_input_transform<float, 32, 32, 16, 32, 2>(); }
+  SUBCASE("16x16x32, 1 image (stage 2: two chunks per block)") { check_chunked_input_transform<float, 16, 16, 32, 64, 1>(); }
+  SUBCASE("8x12x16 (non-square), 3 images") { check_chunked_input_transform<float, 8, 12, 16, 8, 3>(); }
+  SUBCASE("double 4x4x16, 2 images (one tile)") { check_chunked_input_transform<double, 4, 4, 16, 8, 2>(); }
 }
 
 TEST_CASE("conv2d: the Winograd form matches the naive SAME convolution") {

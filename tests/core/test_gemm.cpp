@@ -284,10 +284,17 @@ void check_sgemm_kernels(int m, int n, int k, bool ta, bool tb) {
                                           : pig::detail::SgemmOperand{a.data(), 1, m};
   const pig::detail::SgemmOperand bv = tb ? pig::detail::SgemmOperand{b.data(), n, 1}
                                           : pig::detail::SgemmOperand{b.data(), 1, k};
+  // overwrite: C's prior contents (NaN here) are not read; the floats are
+  // those of accumulating onto +0.
+  const std::vector<float> want0 =
+      sgemm_definition(m, n, k, a, ta, b, tb, std::vector<float>(c0.size(), 0.0f), alpha);
   CHECK(each_kernel([&](pig::SgemmKernel kernel) {
           std::vector<float> c = c0;
           pig::detail::sgemm(m, n, k, av, bv, c.data(), m, alpha, nullptr, kernel);
           CHECK(std::memcmp(c.data(), want.data(), sizeof(float) * c.size()) == 0);
+          std::vector<float> w(c0.size(), std::numeric_limits<float>::quiet_NaN());
+          pig::detail::sgemm(m, n, k, av, bv, w.data(), m, alpha, nullptr, kernel, true);
+          CHECK(std::memcmp(w.data(), want0.data(), sizeof(float) * w.size()) == 0);
         }) >= 1);
 }
 

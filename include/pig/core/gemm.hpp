@@ -282,10 +282,13 @@ void gemm(const Eigen::MatrixBase<DC>& C_, const Eigen::MatrixBase<DA>& A, const
                       static_cast<int>(Eigen::internal::traits<DB>::Flags & Eigen::DirectAccessBit) != 0,
                   "gemm: A and B must be maps, blocks or transposes with direct memory access.");
     eigen_assert(A.innerStride() == 1 && B.innerStride() == 1 && C.innerStride() == 1);
-    detail::scale_for_accumulate(C, beta);
     if constexpr (std::is_same_v<S, float>) {
-      detail::sgemm(M, N, K, detail::sgemm_operand(A), detail::sgemm_operand(B), C.data(), C.outerStride(), alpha);
+      // beta = 0: sgemm writes C without a pass to zero it first (the same floats).
+      if (beta != S(0)) detail::scale_for_accumulate(C, beta);
+      detail::sgemm(M, N, K, detail::sgemm_operand(A), detail::sgemm_operand(B), C.data(), C.outerStride(), alpha,
+                    nullptr, simd_best(), beta == S(0));
     } else {
+      detail::scale_for_accumulate(C, beta);
       constexpr int LhsOrder = DA::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
       constexpr int RhsOrder = DB::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
       detail::ScratchBlocking<S> blocking(M, N, K);
@@ -413,13 +416,15 @@ struct PackedLhs {
       static_assert(static_cast<int>(Eigen::internal::traits<DB>::Flags & Eigen::DirectAccessBit) != 0,
                     "PackedLhs::product: B must be a map, block or transpose with direct memory access.");
       eigen_assert(B.innerStride() == 1 && C.innerStride() == 1);
-      detail::scale_for_accumulate(C, beta);
       if constexpr (std::is_same_v<S, float>) {
         // Every kernel sums each output in the same order whatever the column
-        // count, so this gives gemm()'s floats for any Nc (core/sgemm.hpp).
+        // count, so this gives gemm()'s floats for any Nc (core/sgemm.hpp);
+        // beta = 0 writes C without zeroing it first, as in gemm().
+        if (beta != S(0)) detail::scale_for_accumulate(C, beta);
         detail::sgemm(M, Nc, K, detail::SgemmOperand{nullptr, 0, 0}, detail::sgemm_operand(B), C.data(),
-                      C.outerStride(), alpha, packed);
+                      C.outerStride(), alpha, packed, simd_best(), beta == S(0));
       } else {
+        detail::scale_for_accumulate(C, beta);
         constexpr int RhsOrder = DB::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
         using RhsMapper = Eigen::internal::const_blas_data_mapper<S, Eigen::Index, RhsOrder>;
         using ResMapper = Eigen::internal::blas_data_mapper<S, Eigen::Index, Eigen::ColMajor, Eigen::Unaligned, 1>;

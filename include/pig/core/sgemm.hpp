@@ -105,16 +105,17 @@ inline void sgemm_pack_a(float* dst, const SgemmOperand& a, std::ptrdiff_t i0, s
 }
 
 /// One tile: C (rows x cols, rows <= kMr, cols <= kNr, column j at c + j * ldc)
-/// = fma(alpha, A_panel * B_tile, C) over `depth` (the sum in the file comment).
+/// = fma(alpha, A_panel * B_tile, C) over `depth` (the sum in the file comment),
+/// or fma(alpha, A_panel * B_tile, +0) without reading C when !add_c.
 /// B is read in place: B_tile(k, j) = b[k * bk + j * bj].
 inline void sgemm_tile_portable(std::ptrdiff_t depth, const float* a, const float* b, std::ptrdiff_t bk,
                                 std::ptrdiff_t bj, float* c, std::ptrdiff_t ldc, std::ptrdiff_t rows,
-                                std::ptrdiff_t cols, float alpha) {
+                                std::ptrdiff_t cols, float alpha, bool add_c) {
   for (std::ptrdiff_t j = 0; j < cols; ++j)
     for (std::ptrdiff_t i = 0; i < rows; ++i) {
       float s = 0.0f;
       for (std::ptrdiff_t k = 0; k < depth; ++k) s = std::fma(a[k * kSgemmMr + i], b[k * bk + j * bj], s);
-      c[j * ldc + i] = std::fma(alpha, s, c[j * ldc + i]);
+      c[j * ldc + i] = std::fma(alpha, s, add_c ? c[j * ldc + i] : 0.0f);
     }
 }
 
@@ -125,12 +126,13 @@ inline void sgemm_tile_portable(std::ptrdiff_t depth, const float* a, const floa
 /// V = 4 is two panels at once (the second at a + ps, rows past 32 in it):
 /// where a tile has few columns, 8 accumulators leave the FMA chains' latency
 /// exposed, and 16 cover it (the encoder's last stage at batch 1 multiplies
-/// its 9 Winograd point kernels by 4 columns).
+/// its 9 Winograd point kernels by 4 columns). !add_c: C is written, not read
+/// (sgemm_tile_portable).
 template <int V, int NC, bool ColB>
 __attribute__((target("avx512f"))) inline void sgemm_tile_avx512(std::ptrdiff_t depth, const float* a,
                                                                  const float* b, std::ptrdiff_t ld, float* c,
                                                                  std::ptrdiff_t ldc, std::ptrdiff_t rows,
-                                                                 float alpha, std::ptrdiff_t ps = 0) {
+                                                                 float alpha, bool add_c, std::ptrdiff_t ps = 0) {
   static_assert(V == 1 || V == 2 || V == 4, "sgemm tile: one panel (1 or 2 vectors) or two panels (4 vectors)");
   __m512 acc[V][NC];
 #pragma GCC unroll 4
@@ -157,7 +159,8 @@ __attribute__((target("avx512f"))) inline void sgemm_tile_avx512(std::ptrdiff_t 
 #pragma GCC unroll 4
     for (int v = 0; v < V; ++v) {
       float* cj = c + j * ldc + 16 * v;
-      _mm512_mask_storeu_ps(cj, mask[v], _mm512_fmadd_ps(al, acc[v][j], _mm512_maskz_loadu_ps(mask[v], cj)));
+      const __m512 prev = add_c ? _mm512_maskz_loadu_ps(mask[v], cj) : _mm512_setzero_ps();
+      _mm512_mask_storeu_ps(cj, mask[v], _mm512_fmadd_ps(al, acc[v][j], prev));
     }
 }
 
@@ -167,7 +170,7 @@ template <int NC, bool ColB>
 __attribute__((target("avx2,fma"))) inline void sgemm_tile_avx2(std::ptrdiff_t depth, const float* a,
                                                                 const float* b, std::ptrdiff_t ld, float* c,
                                                                 std::ptrdiff_t ldc, std::ptrdiff_t rows,
-                                                                float alpha) {
+                                                                float alpha, bool add_c) {
   const __m256 al = _mm256_set1_ps(alpha);
   for (std::ptrdiff_t r0 = 0; r0 < rows; r0 += 8) {
     __m256 acc[NC];
@@ -183,14 +186,14 @@ __attribute__((target("avx2,fma"))) inline void sgemm_tile_avx2(std::ptrdiff_t d
     if (n == 8) {
       for (int j = 0; j < NC; ++j) {
         float* cj = c + j * ldc + r0;
-        _mm256_storeu_ps(cj, _mm256_fmadd_ps(al, acc[j], _mm256_loadu_ps(cj)));
+        _mm256_storeu_ps(cj, _mm256_fmadd_ps(al, acc[j], add_c ? _mm256_loadu_ps(cj) : _mm256_setzero_ps()));
       }
     } else {
       alignas(32) float lanes[8];
       for (int j = 0; j < NC; ++j) {
         float* cj = c + j * ldc + r0;
         _mm256_store_ps(lanes, acc[j]);
-        for (std::ptrdiff_t i = 0; i < n; ++i) cj[i] = std::fma(alpha, lanes[i], cj[i]);
+        for (std::ptrdiff_t i = 0; i < n; ++i) cj[i] = std::fma(alpha, lanes[i], add_c ? cj[i] : 0.0f);
       }
     }
   }
@@ -216,12 +219,13 @@ inline void sgemm_with_cols(std::ptrdiff_t cols, F&& f) {
 }
 #endif
 
-/// C (rows x cols at c, ldc) = fma(alpha, A_block * B_block, C): rows <= kMc
-/// of A packed in panels of kMr * depth (a_panel_stride floats apart), B
-/// (depth x cols) read in place from the strided view b.
+/// C (rows x cols at c, ldc) = fma(alpha, A_block * B_block, C) (C read as +0
+/// when !add_c): rows <= kMc of A packed in panels of kMr * depth
+/// (a_panel_stride floats apart), B (depth x cols) read in place from the
+/// strided view b.
 inline void sgemm_block(SgemmKernel kernel, std::ptrdiff_t rows, std::ptrdiff_t cols, std::ptrdiff_t depth,
                         const float* a, std::ptrdiff_t a_panel_stride, const SgemmOperand& b, float* c,
-                        std::ptrdiff_t ldc, float alpha) {
+                        std::ptrdiff_t ldc, float alpha, bool add_c) {
 #if PIG_SIMD_X86
   const bool col_b = b.rs == 1;
   const std::ptrdiff_t ld = col_b ? b.cs : b.rs;
@@ -242,22 +246,22 @@ inline void sgemm_block(SgemmKernel kernel, std::ptrdiff_t rows, std::ptrdiff_t 
           if constexpr (NC <= kSgemmNarrow) {
             if (pair) {
               if (col_b)
-                sgemm_tile_avx512<4, NC, true>(depth, ap, bq, ld, cp, ldc, rows - p, alpha, a_panel_stride);
+                sgemm_tile_avx512<4, NC, true>(depth, ap, bq, ld, cp, ldc, rows - p, alpha, add_c, a_panel_stride);
               else
-                sgemm_tile_avx512<4, NC, false>(depth, ap, bq, ld, cp, ldc, rows - p, alpha, a_panel_stride);
+                sgemm_tile_avx512<4, NC, false>(depth, ap, bq, ld, cp, ldc, rows - p, alpha, add_c, a_panel_stride);
               return;
             }
           }
           if (col_b) {
             if (mr > 16)
-              sgemm_tile_avx512<2, NC, true>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+              sgemm_tile_avx512<2, NC, true>(depth, ap, bq, ld, cp, ldc, mr, alpha, add_c);
             else
-              sgemm_tile_avx512<1, NC, true>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+              sgemm_tile_avx512<1, NC, true>(depth, ap, bq, ld, cp, ldc, mr, alpha, add_c);
           } else {
             if (mr > 16)
-              sgemm_tile_avx512<2, NC, false>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+              sgemm_tile_avx512<2, NC, false>(depth, ap, bq, ld, cp, ldc, mr, alpha, add_c);
             else
-              sgemm_tile_avx512<1, NC, false>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+              sgemm_tile_avx512<1, NC, false>(depth, ap, bq, ld, cp, ldc, mr, alpha, add_c);
           }
         });
         if (pair) p += kSgemmMr;
@@ -267,14 +271,14 @@ inline void sgemm_block(SgemmKernel kernel, std::ptrdiff_t rows, std::ptrdiff_t 
         sgemm_with_cols(nc, [&](auto n) {
           constexpr int NC = decltype(n)::value;
           if (col_b)
-            sgemm_tile_avx2<NC, true>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+            sgemm_tile_avx2<NC, true>(depth, ap, bq, ld, cp, ldc, mr, alpha, add_c);
           else
-            sgemm_tile_avx2<NC, false>(depth, ap, bq, ld, cp, ldc, mr, alpha);
+            sgemm_tile_avx2<NC, false>(depth, ap, bq, ld, cp, ldc, mr, alpha, add_c);
         });
         continue;
       }
 #endif
-      sgemm_tile_portable(depth, ap, bq, b.rs, b.cs, cp, ldc, mr, nc, alpha);
+      sgemm_tile_portable(depth, ap, bq, b.rs, b.cs, cp, ldc, mr, nc, alpha, add_c);
     }
   }
 }
@@ -304,22 +308,32 @@ class SgemmScratch {
 /// read where it lies (row- or column-major).
 /// `packed_a`, when given, is A already packed by sgemm_pack_a over all its
 /// rows and its whole depth (PackedLhs), and A is not read.
+/// `overwrite`: C's prior contents are not read (NaNs included) but taken as
+/// +0, the floats of zeroing C first and accumulating (gemm's beta = 0), at
+/// no pass over C: the first depth block's tiles write fma(alpha, s, +0).
 inline void sgemm(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const SgemmOperand& a,
                   const SgemmOperand& b, float* c, std::ptrdiff_t ldc, float alpha, const float* packed_a = nullptr,
-                  SgemmKernel kernel = simd_best()) {
+                  SgemmKernel kernel = simd_best(), bool overwrite = false) {
   PIG_CHECK(kernel == simd_best() || simd_available(kernel), "sgemm: this CPU lacks the requested kernel");
+  if (overwrite && k == 0) {
+    for (std::ptrdiff_t j = 0; j < n; ++j)
+      for (std::ptrdiff_t i = 0; i < m; ++i) c[j * ldc + i] = 0.0f;
+    return;
+  }
   SgemmScratch& s = SgemmScratch::get();
   for (std::ptrdiff_t pc = 0; pc < k; pc += kSgemmKc) {
     const std::ptrdiff_t kc = std::min(kSgemmKc, k - pc);
+    const bool add_c = !(overwrite && pc == 0);
     const SgemmOperand bp{b.at(pc, 0), b.rs, b.cs};
     for (std::ptrdiff_t ic = 0; ic < m; ic += kSgemmMc) {
       const std::ptrdiff_t mc = std::min(kSgemmMc, m - ic);
       if (packed_a != nullptr) {
         // Panel ic / kMr of the whole-depth packing, depth offset pc.
-        sgemm_block(kernel, mc, n, kc, packed_a + ic * k + pc * kSgemmMr, kSgemmMr * k, bp, c + ic, ldc, alpha);
+        sgemm_block(kernel, mc, n, kc, packed_a + ic * k + pc * kSgemmMr, kSgemmMr * k, bp, c + ic, ldc, alpha,
+                    add_c);
       } else {
         sgemm_pack_a(s.a(), a, ic, pc, mc, kc);
-        sgemm_block(kernel, mc, n, kc, s.a(), kSgemmMr * kc, bp, c + ic, ldc, alpha);
+        sgemm_block(kernel, mc, n, kc, s.a(), kSgemmMr * kc, bp, c + ic, ldc, alpha, add_c);
       }
     }
   }

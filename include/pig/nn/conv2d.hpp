@@ -32,7 +32,8 @@
 /// ConvAlgo::Auto computes the same convolution as a Winograd F(2x2, 2x2)
 /// product instead (winograd_k4s2.hpp): 9/16 of the GEMM work, the same
 /// result up to rounding. The encoder's first stage (3 channels) stays on
-/// im2col. The 4-tile last stage at batch 1 pays only with its transformed
+/// im2col's sum, which on an AVX-512 CPU runs without the patch matrix
+/// (k4s2_direct.hpp: the same floats, about 1.45x faster). The 4-tile last stage at batch 1 pays only with its transformed
 /// kernel packed once and kept (kWinogradMinTiles below), as the agents and
 /// the controller do. ConvAlgo::Im2col and ConvAlgo::Winograd force one form
 /// (tests compare the two).
@@ -59,6 +60,7 @@
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor.hpp"
 #include "pig/nn/layer.hpp"
+#include "pig/nn/k4s2_direct.hpp"
 #include "pig/nn/winograd_k4s2.hpp"
 
 namespace pig::nn {
@@ -302,6 +304,14 @@ struct Conv2D {
   /// P Nb patch columns (pig::PackedLhs).
   template <int B>
   using KernelPack = PackedLhs<S, Cout, K, P * block<B>>;
+  /// The im2col form's forward without the patch matrix, in AVX-512, with the
+  /// same floats (k4s2_direct.hpp): float layers of few input channels (the
+  /// encoder's first stage) whose kernel is packed in sgemm's panels. It works
+  /// in the patch scratch, which it fits.
+  using Direct = detail::K4S2Direct<H, W, Cin, Cout>;
+  template <int B>
+  static constexpr bool direct = std::is_same_v<S, float> && !winograd<B> && Direct::applies &&
+                                 KernelPack<B>::blocked && Direct::scratch_size <= K * P * block<B>;
   /// The forward's packed kernel: KernelPack, or the 9 Winograd point kernels.
   template <int B>
   static constexpr int packed_kernel_size() {
@@ -369,12 +379,34 @@ struct Conv2D {
         Wino::template transform_output<N, false>(c.m.data, out(y).data() + std::ptrdiff_t(b0) * y.outerStride(),
                                                   y.outerStride());
       } else {
+        if (forward_direct(x.template middleCols<N>(b0), S(0), out(y).template middleCols<N>(b0), c)) return;
         Eigen::Map<detail::Mat<S, K, P * N>, Eigen::AlignedMax> col(c.col.data);
         gather<N>(x.template middleCols<N>(b0), col);
         //   Y_blk (cout x P N) = W (cout x K) * col (K x P N)
         KernelPack<CB>::product(detail::view_as_mut<Cout, P * N>(out(y).template middleCols<N>(b0)), c.kp.data, col);
       }
     });
+  }
+
+  /// y = conv(x - shift) in the direct form (k4s2_direct.hpp), after
+  /// prepare_forward with c, where that form runs (direct<CB> and an AVX-512
+  /// CPU); elsewhere it returns false and writes nothing. forward_prepared
+  /// takes it with shift = 0; the image encoder's first stage passes its
+  /// centring (0.5) here instead of writing img - 0.5 out first. x and y are
+  /// one block of at most block<CB> images.
+  template <class X, class Y, int CB>
+  static bool forward_direct(const Eigen::MatrixBase<X>& x, S shift, const Eigen::MatrixBase<Y>& y, Cache<CB>& c) {
+    constexpr int N = check_shapes<X, Y>();
+    if constexpr (direct<CB>) {
+      static_assert(N <= block<CB>, "Conv2D::forward_direct: one block of images at most");
+      if (Direct::available()) {
+        for (int b = 0; b < N; ++b)
+          Direct::forward(x.derived().data() + std::ptrdiff_t(b) * x.outerStride(), shift, c.kp.data, c.col.data,
+                          out(y).data() + std::ptrdiff_t(b) * y.outerStride());
+        return true;
+      }
+    }
+    return false;
   }
 
   /// Backward of y = conv(x) given dy:

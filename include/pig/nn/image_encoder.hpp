@@ -227,8 +227,11 @@ struct ImageEncoder {
         constexpr int N = decltype(n_)::value;
         auto z = w.xhat.map().template middleCols<N>(b0);
         if constexpr (I == 0) {
-          auto x0 = shifted_input<N>(img, ws, b0);
-          Conv::forward_prepared(sp.conv, x0, z, w.conv);
+          // The direct form centres the image as it splits it (Conv2D::forward_direct).
+          if (!Conv::forward_direct(img.template middleCols<N>(b0), S(0.5), z, w.conv)) {
+            auto x0 = shifted_input<N>(img, ws, b0);
+            Conv::forward_prepared(sp.conv, x0, z, w.conv);
+          }
         } else {
           Conv::forward_prepared(sp.conv, ws.template stage<I - 1>().y.map().template middleCols<N>(b0), z, w.conv);
         }

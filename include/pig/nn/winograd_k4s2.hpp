@@ -127,9 +127,20 @@ struct WinogradK4S2 {
         }
   }
 
-  /// V = B^T D B for every tile of N images (x: image n at x + n * x_stride).
+  /// V = B^T D B for every tile of N images (x: image n at x + n * x_stride):
+  /// in chunks of channels where C allows (transform_input_chunked), else
+  /// tile by tile.
   template <int N>
   static void transform_input(const S* x, std::ptrdiff_t x_stride, S* V) {
+    if constexpr (C % kChunk == 0)
+      transform_input_chunked<N>(x, x_stride, V);
+    else
+      transform_input_tiles<N>(x, x_stride, V);
+  }
+
+  /// transform_input, a whole tile (9 x 4C inputs) at a time.
+  template <int N>
+  static void transform_input_tiles(const S* x, std::ptrdiff_t x_stride, S* V) {
     constexpr std::ptrdiff_t blk = static_cast<std::ptrdiff_t>(C4) * T * N;
     for (int n = 0; n < N; ++n) {
       const S* img = x + n * x_stride;
@@ -151,6 +162,57 @@ struct WinogradK4S2 {
             Eigen::Map<Vec>(col + (3 * r + 1) * blk) = t[r][1];
             Eigen::Map<Vec>(col + (3 * r + 2) * blk) = t[r][2] - t[r][1];
           }
+        }
+    }
+  }
+
+  /// Channels per pass of transform_input_chunked: one 16-float vector.
+  static constexpr int kChunk = 16;
+
+  /// transform_input, kChunk channels of one (py, px) block at a time (C a
+  /// multiple of kChunk): the nine inputs and nine outputs of a tile's chunk
+  /// stay in registers, where transform_input_tiles moves its 9 x 4C inputs
+  /// and 9 x 4C intermediates through the stack. Each entry is the same
+  /// expression of the same inputs, so V is the same, bit for bit
+  /// (tests/conv/test_conv_layers.cpp); at batch 1 it is 1.3-1.8x faster on
+  /// the Small encoder's stages 1-3 (bench/README.md).
+  template <int N>
+  static void transform_input_chunked(const S* x, std::ptrdiff_t x_stride, S* V) {
+    using Chunk = Eigen::Array<S, kChunk, 1>;
+    constexpr std::ptrdiff_t blk = static_cast<std::ptrdiff_t>(C4) * T * N;
+    for (int n = 0; n < N; ++n) {
+      const S* img = x + n * x_stride;
+      for (int ti = 0; ti < TH; ++ti)
+        for (int tj = 0; tj < TW; ++tj) {
+          S* col = V + (static_cast<std::ptrdiff_t>(n) * T + ti * TW + tj) * C4;
+          for (int py = 0; py < 2; ++py)
+            for (int px = 0; px < 2; ++px) {
+              // D[p][q] of this (py, px) block: pixel (2(2ti+p)-1+py, 2(2tj+q)-1+px), or 0 outside.
+              const S* at[3][3];
+              for (int p = 0; p < 3; ++p)
+                for (int q = 0; q < 3; ++q) {
+                  const int h = 2 * (2 * ti + p) - 1 + py, w = 2 * (2 * tj + q) - 1 + px;
+                  at[p][q] = h < 0 || h >= H || w < 0 || w >= W
+                                 ? nullptr
+                                 : img + (static_cast<std::ptrdiff_t>(h) * W + w) * C;
+                }
+              for (int c0 = 0; c0 < C; c0 += kChunk) {
+                Chunk d[3][3];
+                for (int p = 0; p < 3; ++p)
+                  for (int q = 0; q < 3; ++q)
+                    d[p][q] = at[p][q] == nullptr ? Chunk::Zero() : Chunk(Eigen::Map<const Chunk>(at[p][q] + c0));
+                S* out = col + (py * 2 + px) * C + c0;
+                for (int r = 0; r < 3; ++r) {
+                  // Rows as in transform_input: t0 = d0 - d1, t1 = d1, t2 = d2 - d1.
+                  Chunk t[3];
+                  for (int q = 0; q < 3; ++q)
+                    t[q] = r == 0 ? Chunk(d[0][q] - d[1][q]) : r == 1 ? d[1][q] : Chunk(d[2][q] - d[1][q]);
+                  Eigen::Map<Chunk>(out + (3 * r + 0) * blk) = t[0] - t[1];
+                  Eigen::Map<Chunk>(out + (3 * r + 1) * blk) = t[1];
+                  Eigen::Map<Chunk>(out + (3 * r + 2) * blk) = t[2] - t[1];
+                }
+              }
+            }
         }
     }
   }
