@@ -253,6 +253,10 @@ TEST_CASE("conv2d: forward matches the naive SAME convolution") {
 }
 
 TEST_CASE("conv2d: the direct first-stage form gives the im2col product's floats, bit for bit") {
+#if !PIG_SIMD_X86
+  static_assert(!pig::nn::Conv2D<float, 64, 64, 3, 16>::direct<1>, "the direct form is x86 (AVX-512) code");
+  MESSAGE("not an x86 build: the direct form is not compiled");
+#else
   static_assert(pig::nn::Conv2D<float, 64, 64, 3, 16>::direct<1>, "the Small encoder's first stage runs direct");
   static_assert(!pig::nn::Conv2D<float, 16, 16, 3, 4>::direct<1>, "4 channels out (Tiny) stay on im2col");
   static_assert(!pig::nn::Conv2D<float, 32, 32, 16, 32>::direct<1>, "a Winograd layer is not direct");
@@ -270,6 +274,7 @@ TEST_CASE("conv2d: the direct first-stage form gives the im2col product's floats
   SUBCASE("16 -> 16, 32x32, Im2col: the whole 256-deep block") {
     check_direct_form<32, 32, 16, 16, 1, ConvAlgo::Im2col>();
   }
+#endif
 }
 
 TEST_CASE("winograd: the chunked input transform gives the whole-tile transform's floats, bit for bit") {

@@ -51,9 +51,10 @@ struct K4S2Direct {
   /// Scratch floats (the phase planes), aligned like Tensor storage.
   static constexpr int scratch_size = 4 * Cin * plane_size;
   /// The shapes this form covers: output rows of whole 16-pixel vectors,
-  /// channels in groups of 16 (two 8-channel tiles), one depth block of the sum.
-  static constexpr bool applies =
-      H % 2 == 0 && W % 2 == 0 && Wo % 16 == 0 && Cout % 16 == 0 && K <= pig::detail::kSgemmKc && Cin >= 1;
+  /// channels in groups of 16 (two 8-channel tiles), one depth block of the
+  /// sum; and an x86 build (forward() is AVX-512 code, compiled only there).
+  static constexpr bool applies = PIG_SIMD_X86 != 0 && H % 2 == 0 && W % 2 == 0 && Wo % 16 == 0 && Cout % 16 == 0 &&
+                                  K <= pig::detail::kSgemmKc && Cin >= 1;
 
   /// Whether forward() runs on this CPU (AVX-512 only; elsewhere Conv2D keeps im2col).
   static bool available() { return applies && PIG_SIMD_X86 && simd_best() == SimdKernel::Avx512; }
