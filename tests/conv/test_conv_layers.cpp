@@ -102,9 +102,8 @@ void check_direct_form() {
                                   io->set.y.map().template leftCols<Nb>(), c->set));
     return;
   }
-  for (const float shift : {0.0f, 0.5f}) {
-    CAPTURE(shift);
-    // Reference, image by image: x - shift, its patch matrix, the packed product.
+  // Reference, image by image: x - shift, its patch matrix, the packed product.
+  const auto reference = [&](float shift) {
     std::vector<float> ref(std::size_t(L::out_size) * B);
     for (int b = 0; b < B; ++b) {
       xs->set.x.map() = io->set.x.map().col(b).array() - shift;
@@ -113,6 +112,12 @@ void check_direct_form() {
       L::template KernelPack<B>::product(pig::nn::detail::view_as_mut<Cout, P>(xs->set.y.map()), c->set.kp.data, col);
       std::copy(xs->set.y.data, xs->set.y.data + L::out_size, ref.begin() + std::ptrdiff_t(b) * L::out_size);
     }
+    return ref;
+  };
+  const std::vector<float> ref0 = reference(0.0f);
+  for (const float shift : {0.0f, 0.5f}) {
+    CAPTURE(shift);
+    const std::vector<float> ref = shift == 0.0f ? ref0 : reference(shift);
     c->set.col.flat().setConstant(std::numeric_limits<float>::quiet_NaN());
     io->set.y.flat().setConstant(1e30f);
     for (int b0 = 0; b0 + Nb <= B; b0 += Nb)
@@ -127,14 +132,9 @@ void check_direct_form() {
   }
   // forward() takes the direct form with shift 0.
   L::forward(p->set, io->set.x.map(), io->set.y.map(), c->set);
-  for (int b = 0; b < B; ++b) {
-    xs->set.x.map() = io->set.x.map().col(b);
-    Eigen::Map<pig::nn::detail::Mat<float, K, P>, Eigen::AlignedMax> col(c->set.col.data);
-    L::template gather<1>(xs->set.x.map(), col);
-    L::template KernelPack<B>::product(pig::nn::detail::view_as_mut<Cout, P>(xs->set.y.map()), c->set.kp.data, col);
-    CHECK(std::memcmp(xs->set.y.data, io->set.y.data + std::ptrdiff_t(b) * L::out_size, sizeof(float) * L::out_size) ==
-          0);
-  }
+  for (int b = 0; b < B; ++b)
+    CHECK(std::memcmp(ref0.data() + std::ptrdiff_t(b) * L::out_size, io->set.y.data + std::ptrdiff_t(b) * L::out_size,
+                      sizeof(float) * L::out_size) == 0);
 }
 
 /// WinogradK4S2's chunked input transform against its whole-tile form, bit

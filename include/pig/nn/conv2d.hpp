@@ -33,10 +33,11 @@
 /// product instead (winograd_k4s2.hpp): 9/16 of the GEMM work, the same
 /// result up to rounding. The encoder's first stage (3 channels) stays on
 /// im2col's sum, which on an AVX-512 CPU runs without the patch matrix
-/// (k4s2_direct.hpp: the same floats, about 1.45x faster). The 4-tile last stage at batch 1 pays only with its transformed
-/// kernel packed once and kept (kWinogradMinTiles below), as the agents and
-/// the controller do. ConvAlgo::Im2col and ConvAlgo::Winograd force one form
-/// (tests compare the two).
+/// (k4s2_direct.hpp: the same floats, about 1.45x faster). The 4-tile last
+/// stage at batch 1 pays only with its transformed kernel packed once and
+/// kept (kWinogradMinTiles below), as the agents and the controller do.
+/// ConvAlgo::Im2col and ConvAlgo::Winograd force one form (tests compare the
+/// two).
 ///
 /// The forward product's left operand, the kernel (or its 9 Winograd point
 /// kernels), is packed for the GEMM kernel by prepare_forward

@@ -57,7 +57,7 @@ struct K4S2Direct {
                                   K <= pig::detail::kSgemmKc && Cin >= 1;
 
   /// Whether forward() runs on this CPU (AVX-512 only; elsewhere Conv2D keeps im2col).
-  static bool available() { return applies && PIG_SIMD_X86 && simd_best() == SimdKernel::Avx512; }
+  static bool available() { return applies && simd_best() == SimdKernel::Avx512; }
 
 #if PIG_SIMD_X86
   /// y (P x Cout channels-last, one image) = conv(x - shift) (x: H x W x Cin,
@@ -72,11 +72,12 @@ struct K4S2Direct {
     constexpr int phase[4] = {1, 0, 1, 0}, offset[4] = {0, 1, 1, 2};
     alignas(64) float rows[16][Wo];  // one output row of 16 channels, channel-major
     const __m512 one = _mm512_set1_ps(1.0f), zero = _mm512_setzero_ps();
+    constexpr std::ptrdiff_t mr = pig::detail::kSgemmMr;  // rows of a packed kernel panel
     for (int i = 0; i < Ho; ++i) {
       for (int g = 0; g < Cout; g += 16) {
         for (int h = 0; h < 16; h += 8) {
           const int c0 = g + h;
-          const float* wpanel = kp + std::ptrdiff_t(c0 / pig::detail::kSgemmMr) * pig::detail::kSgemmMr * K + c0 % pig::detail::kSgemmMr;
+          const float* wpanel = kp + c0 / mr * mr * K + c0 % mr;
           for (int v0 = 0; v0 < Wo; v0 += 32) {
             // Up to two 16-pixel vectors (Wo % 32 == 16 leaves one) by 8 channels.
             const int nv = Wo - v0 >= 32 ? 2 : 1;
@@ -91,7 +92,7 @@ struct K4S2Direct {
                                      (i + offset[kh]) * row_stride + offset[kw] + v0;
                   const __m512 a0 = _mm512_loadu_ps(src);
                   const __m512 a1 = nv == 2 ? _mm512_loadu_ps(src + 16) : zero;
-                  const float* wk = wpanel + std::ptrdiff_t(k) * pig::detail::kSgemmMr;
+                  const float* wk = wpanel + k * mr;
 #pragma GCC unroll 8
                   for (int j = 0; j < 8; ++j) {
                     const __m512 b = _mm512_set1_ps(wk[j]);
@@ -129,11 +130,12 @@ struct K4S2Direct {
     // W*Cin floats; plane (b, c) takes every (2 Cin)-th from offset b*Cin + c.
     // A 16-value slice of one plane row spans 32 Cin input floats (2 Cin
     // vectors), gathered with in-register permutes.
-    constexpr int span = 2 * Cin;  // input vectors per 16 outputs
-    constexpr int nph = 2 * Cin;   // (b, c) offsets
-    __m512i idx[nph];
-    __mmask16 part[nph][span / 2];
-    for (int o = 0; o < nph; ++o) {
+    // span = 2 Cin is both the input vectors per 16 outputs and the number
+    // of (b, c) planes each input row feeds.
+    constexpr int span = 2 * Cin;
+    __m512i idx[span];
+    __mmask16 part[span][span / 2];
+    for (int o = 0; o < span; ++o) {
       alignas(64) int id[16];
       unsigned m[span / 2] = {};
       for (int t = 0; t < 16; ++t) {
@@ -151,7 +153,7 @@ struct K4S2Direct {
       for (int s0 = 0; s0 < Wo; s0 += 16) {
         __m512 v[span];
         for (int m = 0; m < span; ++m) v[m] = _mm512_loadu_ps(row + std::ptrdiff_t(s0) * span + 16 * m);
-        for (int o = 0; o < nph; ++o) {
+        for (int o = 0; o < span; ++o) {
           __m512 out = _mm512_setzero_ps();
           for (int q = 0; q < span / 2; ++q)
             out = _mm512_mask_mov_ps(out, part[o][q], _mm512_permutex2var_ps(v[2 * q], idx[o], v[2 * q + 1]));

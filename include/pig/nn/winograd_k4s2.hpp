@@ -201,15 +201,18 @@ struct WinogradK4S2 {
                 for (int p = 0; p < 3; ++p)
                   for (int q = 0; q < 3; ++q)
                     d[p][q] = at[p][q] == nullptr ? Chunk::Zero() : Chunk(Eigen::Map<const Chunk>(at[p][q] + c0));
+                // Rows, then columns, as in transform_input_tiles.
+                Chunk t[3][3];
+                for (int q = 0; q < 3; ++q) {
+                  t[0][q] = d[0][q] - d[1][q];
+                  t[1][q] = d[1][q];
+                  t[2][q] = d[2][q] - d[1][q];
+                }
                 S* out = col + (py * 2 + px) * C + c0;
                 for (int r = 0; r < 3; ++r) {
-                  // Rows as in transform_input: t0 = d0 - d1, t1 = d1, t2 = d2 - d1.
-                  Chunk t[3];
-                  for (int q = 0; q < 3; ++q)
-                    t[q] = r == 0 ? Chunk(d[0][q] - d[1][q]) : r == 1 ? d[1][q] : Chunk(d[2][q] - d[1][q]);
-                  Eigen::Map<Chunk>(out + (3 * r + 0) * blk) = t[0] - t[1];
-                  Eigen::Map<Chunk>(out + (3 * r + 1) * blk) = t[1];
-                  Eigen::Map<Chunk>(out + (3 * r + 2) * blk) = t[2] - t[1];
+                  Eigen::Map<Chunk>(out + (3 * r + 0) * blk) = t[r][0] - t[r][1];
+                  Eigen::Map<Chunk>(out + (3 * r + 1) * blk) = t[r][1];
+                  Eigen::Map<Chunk>(out + (3 * r + 2) * blk) = t[r][2] - t[r][1];
                 }
               }
             }
