@@ -308,4 +308,50 @@ void BM_Enc0ForwardIm2col(benchmark::State& state) {
 BENCHMARK(BM_Enc0Forward)->Name("BM_Conv/enc0_64x64x3-16/forward1_packed")->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Enc0ForwardIm2col)->Name("BM_Conv/enc0_64x64x3-16/im2col/forward1_packed")->Unit(benchmark::kMicrosecond);
 
+// The first stage with its norm (LayerNorm over the 16 channels, then SiLU)
+// at batch 1, as the image encoder runs it: the conv handing the norm its
+// per-pixel statistics (Conv2D::forward_direct_stats, channel_stats.hpp),
+// and the direct conv followed by ChannelNorm computing its own. The same
+// floats. `fused` reads 1 where the statistics came from the conv.
+using Norm0 = pig::nn::ChannelNorm<S, 16, Enc0::P, true>;
+struct Stage0Out {
+  using Scalar = S;
+  pig::Tensor<S, Enc0::P> mu, rstd;
+  pig::Tensor<S, Enc0::out_size> y;
+  template <class F>
+  void each(F&& f) {
+    f("mu", mu);
+    f("rstd", rstd);
+    f("y", y);
+  }
+};
+template <bool Fused>
+void BM_Enc0Stage(benchmark::State& state) {
+  auto b = std::make_unique<LayerBench<Enc0, 1>>();
+  auto np = std::make_unique<pig::Bound<Norm0::Params>>();
+  auto o = std::make_unique<pig::Bound<Stage0Out>>();
+  pig::Rng rng(5);
+  Norm0::init(np->set, rng);
+  b->prepare();
+  const auto z = pig::nn::detail::view_as_mut<16, Enc0::P>(b->out.set.x.map());
+  const auto y = pig::nn::detail::view_as_mut<16, Enc0::P>(o->set.y.map());
+  const bool fused = Fused && Enc0::Direct::stats_available();
+  pig::bench::run(state, 2 * layer_macs<Enc0>(), [&] {
+    if (fused) {
+      Enc0::forward_direct_stats(b->in.set.x.map(), S(0.5), b->out.set.x.map(), b->ws.set, S(Norm0::eps),
+                                 o->set.mu.data, o->set.rstd.data);
+      Norm0::forward_cols_given(np->set, z, o->set.mu.map(), o->set.rstd.map(), z, y);
+    } else {
+      if (!Enc0::forward_direct(b->in.set.x.map(), S(0.5), b->out.set.x.map(), b->ws.set)) b->forward_prepared();
+      Norm0::forward_cols(np->set, z, z, o->set.rstd.map(), y);
+    }
+    benchmark::DoNotOptimize(o->set.y.data);
+  });
+  state.counters["fused"] = fused ? 1 : 0;
+}
+BENCHMARK_TEMPLATE(BM_Enc0Stage, true)->Name("BM_Conv/enc0_64x64x3-16/norm/forward1_packed")->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_Enc0Stage, false)
+    ->Name("BM_Conv/enc0_64x64x3-16/norm_unfused/forward1_packed")
+    ->Unit(benchmark::kMicrosecond);
+
 }  // namespace

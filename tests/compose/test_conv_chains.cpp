@@ -172,6 +172,42 @@ TEST_CASE("image_encoder: forward matches the chain of naive references") {
   }
 }
 
+TEST_CASE("image_encoder: the first stage's statistics from the conv give the norm's own floats, bit for bit") {
+  // Small's first stage (3 -> 16 channels) hands ChannelNorm its statistics
+  // where the direct form runs (Conv2D::forward_direct_stats). Batch 3 runs
+  // a block of 2 and a tail of 1, so the per-block means and the batch's
+  // 1/sigma are addressed at an offset too.
+  using Enc = pig::nn::ImageEncoder<float, 16, 64>;
+  using St = Enc::Stage<0>;
+  constexpr int B = 3, P = St::Conv::P, C = 16;
+  static_assert(St::Conv::block<B> == 2, "expects a 2 + 1 block split");
+  static_assert(St::fused_stats<B> == bool(PIG_SIMD_X86), "the first stage fuses its statistics in x86 builds");
+  static_assert(!Enc::Stage<1>::fused_stats<B>, "later stages compute their own");
+  auto p = std::make_unique<Bound<Enc::Params>>();
+  auto io = std::make_unique<Bound<IO<float, Enc::in_size, Enc::out_size, B>>>();
+  auto ws = std::make_unique<Bound<Enc::Workspace<B>>>();
+  pig::Rng rng(77);
+  Enc::init(p->set, rng);
+  jitter(*p, rng, 0.2);
+  pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng, 0, 1);
+  Enc::forward(p->set, io->set.x.map(), io->set.y.map(), ws->set);
+  // The stage unfused: the conv on img - 0.5, then the norm's forward.
+  using Conv = St::Conv;
+  auto ref = std::make_unique<Bound<IO<float, Conv::in_size, Conv::out_size, B>>>();
+  auto cache = std::make_unique<Bound<Conv::Cache<B>>>();
+  ref->set.x.map() = io->set.x.map().array() - 0.5f;
+  Conv::forward(p->set.stage<0>().conv, ref->set.x.map(), ref->set.y.map(), cache->set);
+  std::vector<float> xh(std::size_t(Conv::out_size) * B), y(xh.size()), r(std::size_t(P) * B);
+  Eigen::Map<Eigen::Matrix<float, C, P * B>> xhm(xh.data()), ym(y.data());
+  Eigen::Map<Eigen::Matrix<float, P * B, 1>> rm(r.data());
+  xhm = Eigen::Map<const Eigen::Matrix<float, C, P * B>>(ref->set.y.data);
+  St::Norm::forward_cols(p->set.stage<0>().norm, xhm, xhm, rm, ym);
+  const auto& w = ws->set.stage<0>();
+  CHECK(std::memcmp(xh.data(), w.xhat.data, sizeof(float) * xh.size()) == 0);
+  CHECK(std::memcmp(r.data(), w.rstd.data, sizeof(float) * r.size()) == 0);
+  CHECK(std::memcmp(y.data(), w.y.data, sizeof(float) * y.size()) == 0);
+}
+
 TEST_CASE("image_decoder: forward matches the chain of naive references") {
   using D64 = pig::nn::ImageDecoder<float, 2, 24, 64>;
   static_assert(D64::num_stages == 4 && D64::out_size == 64 * 64 * 3 && D64::Linear::out_size == 4 * 4 * 16,

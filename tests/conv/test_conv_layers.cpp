@@ -137,6 +137,86 @@ void check_direct_form() {
                       sizeof(float) * L::out_size) == 0);
 }
 
+/// The direct form's per-pixel statistics (Conv2D::forward_direct_stats)
+/// followed by ChannelNorm::forward_cols_given, against the conv's forward
+/// and ChannelNorm::forward_cols on its output: the conv output, xhat, 1/sigma
+/// and the norm's output bit for bit, and the means against channel_mean.
+template <int H, int W, int Cin, int B>
+void check_direct_stats() {
+  using L = pig::nn::Conv2D<float, H, W, Cin, 16>;
+  using Norm = pig::nn::ChannelNorm<float, 16, L::P, true>;
+  static_assert(L::template direct<B>, "the direct form covers this shape");
+  constexpr int Nb = L::template block<B>, P = L::P;
+  auto p = std::make_unique<Bound<typename L::Params>>();
+  auto np = std::make_unique<Bound<typename Norm::Params>>();
+  auto io = std::make_unique<Bound<IO<float, L::in_size, L::out_size, B>>>();
+  auto c = std::make_unique<Bound<typename L::template Cache<B>>>();
+  pig::Rng rng(H * 1000 + W * 100 + Cin * 10 + B + 7);
+  pig::test::fill_uniform(p->set.w.data, p->set.w.size, rng);
+  pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng, 0, 1);
+  pig::test::fill_uniform(np->set.scale.data, 16, rng, 0.5, 1.5);
+  pig::test::fill_uniform(np->set.bias.data, 16, rng, -0.5, 0.5);
+  L::prepare_forward(p->set, c->set);
+  const bool expect = L::Direct::available() && pig::nn::detail::Stats16::tree != pig::nn::detail::Stats16::Tree::Unknown;
+  // The probe must agree wherever the CPU and the build allow the form: a
+  // wrong order or a fused square in Stats16 fails here, not only in speed.
+  REQUIRE(L::Direct::stats_available() == expect);
+  std::vector<float> mu(std::size_t(P) * Nb), rstd(std::size_t(P) * B);
+  if (!expect) {
+    MESSAGE("no AVX-512 on this CPU, or an Eigen reduction order Stats16 does not know: forward_direct_stats declines");
+    CHECK_FALSE(L::forward_direct_stats(io->set.x.map().template leftCols<Nb>(), 0.5f,
+                                        io->set.y.map().template leftCols<Nb>(), c->set, float(Norm::eps), mu.data(),
+                                        rstd.data()));
+    return;
+  }
+  // Reference: x - 0.5, the conv's forward, the norm on its output.
+  auto xs = std::make_unique<Bound<IO<float, L::in_size, L::out_size, B>>>();
+  xs->set.x.map() = io->set.x.map().array() - 0.5f;
+  L::forward(p->set, xs->set.x.map(), xs->set.y.map(), c->set);
+  const std::vector<float> z_ref(xs->set.y.data, xs->set.y.data + L::out_size * B);
+  std::vector<float> xhat_ref(z_ref.size()), y_ref(z_ref.size()), r_ref(std::size_t(P) * B);
+  {
+    using pig::nn::detail::view_as_mut;
+    Eigen::Map<Eigen::Matrix<float, 16, P * B>> z(xs->set.y.data), xh(xhat_ref.data()), y(y_ref.data());
+    Eigen::Map<Eigen::Matrix<float, P * B, 1>> r(r_ref.data());
+    xh = z;
+    Norm::forward_cols(np->set, xh, xh, r, y);
+  }
+  // The fused form, block by block, over NaN-filled outputs and scratch.
+  c->set.col.flat().setConstant(std::numeric_limits<float>::quiet_NaN());
+  io->set.y.flat().setConstant(std::numeric_limits<float>::quiet_NaN());
+  std::fill(rstd.begin(), rstd.end(), std::numeric_limits<float>::quiet_NaN());
+  std::vector<float> yn(z_ref.size(), std::numeric_limits<float>::quiet_NaN());
+  int mu_wrong = 0;
+  const auto block = [&](auto n_, int b0) {
+    constexpr int N = decltype(n_)::value;
+    std::fill(mu.begin(), mu.end(), std::numeric_limits<float>::quiet_NaN());
+    REQUIRE(L::forward_direct_stats(io->set.x.map().template middleCols<N>(b0), 0.5f,
+                                    io->set.y.map().template middleCols<N>(b0), c->set, float(Norm::eps), mu.data(),
+                                    rstd.data() + std::ptrdiff_t(b0) * P));
+    Eigen::Map<Eigen::Matrix<float, 16, P * N>> z(io->set.y.data + std::ptrdiff_t(b0) * L::out_size);
+    Eigen::Map<Eigen::Matrix<float, 16, P * N>> y(yn.data() + std::ptrdiff_t(b0) * L::out_size);
+    const Eigen::Map<const Eigen::Matrix<float, 16, P * N>> zr(z_ref.data() + std::ptrdiff_t(b0) * L::out_size);
+    for (int j = 0; j < P * N; ++j) {
+      const float m = pig::nn::detail::channel_mean(zr.col(j));
+      mu_wrong += std::memcmp(&m, &mu[std::size_t(j)], 4) != 0;
+    }
+    Norm::forward_cols_given(np->set, z, Eigen::Map<const Eigen::Matrix<float, P * N, 1>>(mu.data()),
+                             Eigen::Map<const Eigen::Matrix<float, P * N, 1>>(rstd.data() + std::ptrdiff_t(b0) * P), z,
+                             y);
+  };
+  pig::nn::detail::for_each_block<B, Nb>(block);
+  CHECK(mu_wrong == 0);
+  const auto differ = [](const std::vector<float>& a, const float* b) {
+    int n = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) n += std::memcmp(&a[i], b + i, 4) != 0;
+    return n;
+  };
+  CHECK(differ(r_ref, rstd.data()) == 0);
+  CHECK(differ(xhat_ref, io->set.y.data) == 0);
+  CHECK(differ(y_ref, yn.data()) == 0);
+}
+
 /// WinogradK4S2's chunked input transform against its whole-tile form, bit
 /// for bit, over N images (border tiles included).
 template <class S, int H, int W, int C, int Cf, int N>
@@ -275,6 +355,19 @@ TEST_CASE("conv2d: the direct first-stage form gives the im2col product's floats
     check_direct_form<32, 32, 16, 16, 1, ConvAlgo::Im2col>();
   }
 #endif
+}
+
+TEST_CASE("conv2d: the direct form's norm statistics give ChannelNorm's floats, bit for bit") {
+#if !PIG_SIMD_X86
+  static_assert(!pig::nn::Conv2D<float, 64, 64, 3, 16>::direct<1>, "the direct form is x86 (AVX-512) code");
+  CHECK_FALSE(pig::nn::detail::Stats16::exact());
+#else
+  SUBCASE("3 -> 16, 64x64, batch 1 (Small)") { check_direct_stats<64, 64, 3, 1>(); }
+  SUBCASE("3 -> 16, 32x64 (non-square), batch 7: a block of 5 and a tail of 2") { check_direct_stats<32, 64, 3, 7>(); }
+  SUBCASE("1 -> 16, 16x32, batch 2 (one input channel)") { check_direct_stats<16, 32, 1, 2>(); }
+#endif
+  // Where the outputs have other than 16 channels the norm computes its own.
+  CHECK_FALSE(pig::nn::Conv2D<float, 64, 64, 3, 32>::Direct::stats_available());
 }
 
 TEST_CASE("winograd: the chunked input transform gives the whole-tile transform's floats, bit for bit") {

@@ -17,7 +17,10 @@
 /// backward (one FMA and one exp per entry beat storing and re-reading them).
 /// Follows the contract of layer.hpp. The image encoder and decoder call the
 /// column functions (forward_cols, backward_cols) on one batch block at a
-/// time, right after the conv GEMM of that block, while it is in cache.
+/// time, right after the conv GEMM of that block, while it is in cache; where
+/// the first stage's conv has computed the statistics already (16 channels,
+/// the direct form), forward_cols_given takes them. Every form computes them
+/// as channel_stats.hpp defines them, so all give the same floats.
 
 #include <Eigen/Core>
 #include <cmath>
@@ -25,6 +28,7 @@
 
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor.hpp"
+#include "pig/nn/channel_stats.hpp"
 #include "pig/nn/conv2d.hpp"
 #include "pig/nn/layer.hpp"
 
@@ -82,6 +86,26 @@ struct ChannelNorm {
     constexpr int full = N / kBlock * kBlock;
     for (int n0 = 0; n0 < full; n0 += kBlock) forward_block<kBlock>(p, z, out(xhat_), out(rstd_), out(y_), n0);
     if constexpr (full < N) forward_block<N - full>(p, z, out(xhat_), out(rstd_), out(y_), full);
+  }
+
+  /// forward_cols given the statistics of z: mu and rstd (N entries each)
+  /// hold channel_mean and inv_sigma of every column, as forward_cols would
+  /// compute them (the direct first-stage conv writes them, Conv2D::
+  /// forward_direct_stats). Writes xhat and y as forward_cols does; rstd is
+  /// already the cache's. xhat may be the same storage as z.
+  template <class Z, class M, class R, class XH, class Y>
+  static void forward_cols_given(const Params& p, const Eigen::MatrixBase<Z>& z, const Eigen::MatrixBase<M>& mu,
+                                 const Eigen::MatrixBase<R>& rstd, const Eigen::MatrixBase<XH>& xhat_,
+                                 const Eigen::MatrixBase<Y>& y_) {
+    constexpr int N = Z::ColsAtCompileTime;
+    static_assert(Z::RowsAtCompileTime == C && XH::RowsAtCompileTime == C && Y::RowsAtCompileTime == C,
+                  "ChannelNorm: column operands must have C rows.");
+    static_assert(XH::ColsAtCompileTime == N && Y::ColsAtCompileTime == N && R::SizeAtCompileTime == N &&
+                      M::SizeAtCompileTime == N,
+                  "ChannelNorm: all column operands must have the same number of columns.");
+    XH& xhat = out(xhat_);
+    Y& y = out(y_);
+    for (int j = 0; j < N; ++j) normalise_col(p, z.col(j), mu(j), rstd(j), xhat.col(j), y.col(j));
   }
 
   /// Column form of backward. With u = scale*xhat + bias, s = sigmoid(u):
@@ -159,27 +183,30 @@ struct ChannelNorm {
   /// forward_cols on columns n0 .. n0 + NB - 1.
   template <int NB, class Z, class XH, class R, class Y>
   static void forward_block(const Params& p, const Eigen::MatrixBase<Z>& z, XH& xhat, R& rstd, Y& y, int n0) {
-    using Col = Eigen::Array<S, C, 1>;
     using Stat = Eigen::Array<S, NB, 1>;
-    const auto g = p.scale.map().array();
-    const auto b = p.bias.map().array();
     // Two passes (mean, then centred second moment): no cancellation.
     Stat mu, var, r;
-    for (int j = 0; j < NB; ++j) mu(j) = z.col(n0 + j).mean();
-    for (int j = 0; j < NB; ++j) var(j) = (z.col(n0 + j).array() - mu(j)).square().mean();
-    // Scalar sqrt: Eigen's packet sqrt is an approximation under its default
-    // EIGEN_FAST_MATH, and 1/sigma is kept exact (IEEE sqrt and division).
-    for (int j = 0; j < NB; ++j) r(j) = S(1) / std::sqrt(var(j) + S(eps));
+    for (int j = 0; j < NB; ++j) mu(j) = detail::channel_mean(z.col(n0 + j));
+    for (int j = 0; j < NB; ++j) var(j) = detail::channel_var(z.col(n0 + j), mu(j));
+    for (int j = 0; j < NB; ++j) r(j) = detail::inv_sigma(var(j), S(eps));
     rstd.template segment<NB>(n0) = r.matrix();
-    for (int j = 0; j < NB; ++j) {
-      const Col xh = (z.col(n0 + j).array() - mu(j)) * r(j);
-      xhat.col(n0 + j) = xh.matrix();
-      if constexpr (Silu) {
-        const Col u = xh * g + b;
-        y.col(n0 + j) = (u / (S(1) + (-u).exp())).matrix();
-      } else {
-        y.col(n0 + j) = (xh * g + b).matrix();
-      }
+    for (int j = 0; j < NB; ++j) normalise_col(p, z.col(n0 + j), mu(j), r(j), xhat.col(n0 + j), y.col(n0 + j));
+  }
+
+  /// xhat = (z - mu) r and y = silu(scale xhat + bias) for one column.
+  /// Always inlined into its loops, as it was when it was their body: as a
+  /// call (with Eigen's exp called out of line from it) the 16-channel norm
+  /// took 2 µs more at Small.
+  template <class ZC, class XC, class YC>
+  EIGEN_ALWAYS_INLINE static void normalise_col(const Params& p, const ZC& z, S mu, S r, XC xhat, YC y) {
+    using Col = Eigen::Array<S, C, 1>;
+    const Col xh = (z.array() - mu) * r;
+    xhat = xh.matrix();
+    if constexpr (Silu) {
+      const Col u = xh * p.scale.map().array() + p.bias.map().array();
+      y = (u / (S(1) + (-u).exp())).matrix();
+    } else {
+      y = (xh * p.scale.map().array() + p.bias.map().array()).matrix();
     }
   }
 

@@ -410,6 +410,29 @@ struct Conv2D {
     return false;
   }
 
+  /// forward_direct that also writes, for every output pixel of each image,
+  /// the mean and 1/sqrt(var + eps) of its Cout channels: the statistics
+  /// ChannelNorm<S, Cout, P> computes from y (channel_stats.hpp), with its
+  /// floats. mu and rstd hold P floats per image, image b from b * P on.
+  /// Where the direct form or its statistics do not run (Cout other than 16,
+  /// no AVX-512, Stats16 not exact) it returns false and writes nothing.
+  template <class X, class Y, int CB>
+  static bool forward_direct_stats(const Eigen::MatrixBase<X>& x, S shift, const Eigen::MatrixBase<Y>& y,
+                                   Cache<CB>& c, S eps, S* mu, S* rstd) {
+    constexpr int N = check_shapes<X, Y>();
+    if constexpr (direct<CB> && Cout == 16) {
+      static_assert(N <= block<CB>, "Conv2D::forward_direct_stats: one block of images at most");
+      if (Direct::stats_available()) {
+        for (int b = 0; b < N; ++b)
+          Direct::template forward<true>(x.derived().data() + std::ptrdiff_t(b) * x.outerStride(), shift, c.kp.data,
+                                         c.col.data, out(y).data() + std::ptrdiff_t(b) * y.outerStride(),
+                                         mu + std::ptrdiff_t(b) * P, rstd + std::ptrdiff_t(b) * P, eps);
+        return true;
+      }
+    }
+    return false;
+  }
+
   /// Backward of y = conv(x) given dy:
   ///
   ///     dW += dY * col^T             (cout x K) = (cout x P B) (P B x K)

@@ -59,6 +59,8 @@ struct ImageDecoder {
     using Conv = ConvTranspose2D<S, size, size, cin, cout, last, Algo>;
     using Norm = ChannelNorm<S, cout, 4 * size * size, true>;
     static constexpr bool normed = !last;
+    template <int>
+    static constexpr bool fused_stats = false;  // the statistics come from the norm (image_encoder.hpp)
   };
 
   /// Parameters (or, with Grad, gradients) of stage I: conv.w (conv.b on the

@@ -78,6 +78,8 @@ struct ConvStageWork {
   Tensor<S, Ry, By> dy;                                     // (pixels*channels, batch) dL/dy
   Tensor<S, Rn, St::normed ? Nb : 1> dz;                    // (pixels*channels, block) dL/dz
   typename Conv::template Workspace<B> conv;                // the conv's scratch of one block
+  static constexpr bool fused_stats = St::template fused_stats<B>;
+  Tensor<S, fused_stats ? Conv::P : 1, fused_stats ? Nb : 1> mu;  // (pixels, block) channel means
   template <class F>
   void each(F&& f) {
     f("xhat", xhat);
@@ -86,6 +88,7 @@ struct ConvStageWork {
     f("dy", dy);
     f("dz", dz);
     f("conv", conv);
+    f("mu", mu);
   }
 };
 }  // namespace detail
@@ -109,6 +112,10 @@ struct ImageEncoder {
     using Norm = ChannelNorm<S, (Depth << I), Conv::P, true>;
     static constexpr bool normed = true;
     static constexpr bool last = I + 1 == num_stages;
+    /// Whether the conv hands the norm its statistics at batch B (Conv2D::
+    /// forward_direct_stats): the first stage, in the direct form, at 16 channels.
+    template <int B>
+    static constexpr bool fused_stats = I == 0 && Conv::template direct<B> && Conv::out_channels == 16;
   };
 
   /// Parameters (or, with Grad, gradients) of stage I: conv.w, norm.scale, norm.bias.
@@ -226,8 +233,25 @@ struct ImageEncoder {
       detail::for_each_block<B, blk<B, I>>([&](auto n_, int b0) {
         constexpr int N = decltype(n_)::value;
         auto z = w.xhat.map().template middleCols<N>(b0);
+        const auto zc = detail::view_as_mut<C, P * N>(z);
+        const auto r = detail::view_as_mut<P * N, 1>(w.rstd.map().template middleCols<N>(b0));
+        const auto y = [&] {
+          if constexpr (I + 1 == num_stages)
+            return detail::view_as_mut<C, P * N>(e.template middleCols<N>(b0));
+          else
+            return detail::view_as_mut<C, P * N>(w.y.map().template middleCols<N>(b0));
+        }();
         if constexpr (I == 0) {
-          // The direct form centres the image as it splits it (Conv2D::forward_direct).
+          // The direct form centres the image as it splits it (Conv2D::forward_direct),
+          // and at 16 channels hands the norm its statistics.
+          if constexpr (std::decay_t<decltype(w)>::fused_stats) {
+            const auto mu = detail::view_as_mut<P * N, 1>(w.mu.map().template leftCols<N>());
+            if (Conv::forward_direct_stats(img.template middleCols<N>(b0), S(0.5), z, w.conv, S(St::Norm::eps),
+                                           w.mu.data, w.rstd.data + std::ptrdiff_t(b0) * P)) {
+              St::Norm::forward_cols_given(sp.norm, zc, mu, r, zc, y);
+              return;
+            }
+          }
           if (!Conv::forward_direct(img.template middleCols<N>(b0), S(0.5), z, w.conv)) {
             auto x0 = shifted_input<N>(img, ws, b0);
             Conv::forward_prepared(sp.conv, x0, z, w.conv);
@@ -235,13 +259,7 @@ struct ImageEncoder {
         } else {
           Conv::forward_prepared(sp.conv, ws.template stage<I - 1>().y.map().template middleCols<N>(b0), z, w.conv);
         }
-        const auto zc = detail::view_as_mut<C, P * N>(z);
-        const auto r = detail::view_as_mut<P * N, 1>(w.rstd.map().template middleCols<N>(b0));
-        if constexpr (I + 1 == num_stages)
-          St::Norm::forward_cols(sp.norm, zc, zc, r, detail::view_as_mut<C, P * N>(e.template middleCols<N>(b0)));
-        else
-          St::Norm::forward_cols(sp.norm, zc, zc, r,
-                                 detail::view_as_mut<C, P * N>(w.y.map().template middleCols<N>(b0)));
+        St::Norm::forward_cols(sp.norm, zc, zc, r, y);
       });
     });
   }

@@ -33,12 +33,19 @@
 /// one depth block (core/sgemm.hpp), so the two forms give the same floats
 /// (tests/conv/test_conv_layers.cpp checks them bit for bit). The kernel is read from
 /// Conv2D's packed form (PackedLhs: panels of 32 rows, depth-major).
+///
+/// The norm's statistics. With 16 output channels one output row's tile
+/// holds every channel of its pixels, channel-major, before the transpose:
+/// forward<true> also writes each pixel's channel mean and 1/sigma there
+/// (Stats16, channel_stats.hpp), vertical adds in the order of Eigen's
+/// reductions, for the ChannelNorm that follows (Conv2D::forward_direct_stats).
 
 #include <cstddef>
 
 #include "pig/core/config.hpp"
 #include "pig/core/sgemm.hpp"
 #include "pig/core/simd.hpp"
+#include "pig/nn/channel_stats.hpp"
 
 namespace pig::nn::detail {
 
@@ -58,14 +65,23 @@ struct K4S2Direct {
 
   /// Whether forward() runs on this CPU (AVX-512 only; elsewhere Conv2D keeps im2col).
   static bool available() { return applies && simd_best() == SimdKernel::Avx512; }
+  /// Whether forward() can also write the per-pixel statistics of the
+  /// output's channels with ChannelNorm's floats (channel_stats.hpp): 16
+  /// output channels, where one output row's channel-major tile holds all of
+  /// them, and Stats16 exact here.
+  static bool stats_available() { return Cout == 16 && available() && Stats16::exact(); }
 
 #if PIG_SIMD_X86
   /// y (P x Cout channels-last, one image) = conv(x - shift) (x: H x W x Cin,
   /// one image; x - shift is the float subtraction, so shift = 0 is x itself),
   /// the kernel from its PackedLhs form kp; scratch: scratch_size floats,
-  /// 64-byte aligned. Call only where available().
+  /// 64-byte aligned. Call only where available(). With Stats (only where
+  /// stats_available()), also mu[p] = channel_mean and rstd[p] =
+  /// inv_sigma(channel_var, eps) of output pixel p's channels (P floats each).
+  template <bool Stats = false>
   __attribute__((target("avx512f"))) static void forward(const float* x, float shift, const float* kp,
-                                                         float* scratch, float* y) {
+                                                         float* scratch, float* y, float* mu = nullptr,
+                                                         float* rstd = nullptr, float eps = 0.0f) {
     static_assert(applies, "K4S2Direct: this shape takes Conv2D's im2col form");
     split_planes(x, shift, scratch);
     // Tap kh (or kw) -> input phase and plane-row (column) offset + 1.
@@ -104,6 +120,10 @@ struct K4S2Direct {
               for (int j = 0; j < 8; ++j)
                 _mm512_store_ps(&rows[h + j][v0 + 16 * v], _mm512_fmadd_ps(one, acc[v][j], zero));
           }
+        }
+        if constexpr (Stats) {
+          static_assert(Cout == 16, "K4S2Direct: the statistics need all channels in one 16-row tile");
+          for (int p0 = 0; p0 < Wo; p0 += 16) Stats16::run(&rows[0][p0], Wo, eps, mu + i * Wo + p0, rstd + i * Wo + p0);
         }
         // Channel-major row -> channels-last output, 16 pixels at a time.
         for (int p0 = 0; p0 < Wo; p0 += 16) {
@@ -167,8 +187,10 @@ struct K4S2Direct {
   /// r[c] (16 lanes) -> r[p] holding lane p of every r[c]: a 16 x 16 transpose.
   /// The masked forms with a full mask are the plain instructions; GCC's
   /// unmasked intrinsics pass an undefined source that -Wuninitialized
-  /// reports where the tests build without optimisation of it.
-  __attribute__((target("avx512f"))) static void transpose16(__m512 r[16]) {
+  /// reports where the tests build without optimisation of it. Always
+  /// inlined: called from both forms of forward(), GCC would otherwise make
+  /// it a call that copies r through memory (1.5 µs of the 8.6 at Small).
+  __attribute__((target("avx512f"), always_inline)) static inline void transpose16(__m512 r[16]) {
     constexpr __mmask16 all = 0xFFFF;
     constexpr __mmask8 all8 = 0xFF;
     __m512 t[16];
