@@ -79,6 +79,13 @@ void check_conv_forward() {
   }
 }
 
+/// How many of the n floats at a and b differ in their bits.
+int differing_floats(const float* a, const float* b, std::size_t n) {
+  int count = 0;
+  for (std::size_t i = 0; i < n; ++i) count += std::memcmp(a + i, b + i, sizeof(float)) != 0;
+  return count;
+}
+
 /// The direct form of the first stage (k4s2_direct.hpp) against Conv2D's
 /// im2col product of x - shift, bit for bit: that product is what
 /// forward_prepared computes where the direct form does not run. The scratch
@@ -126,9 +133,7 @@ void check_direct_form() {
     if constexpr (B % Nb != 0)
       REQUIRE(L::forward_direct(io->set.x.map().template rightCols<B % Nb>(), shift,
                                 io->set.y.map().template rightCols<B % Nb>(), c->set));
-    int differ = 0;
-    for (int i = 0; i < L::out_size * B; ++i) differ += std::memcmp(&ref[std::size_t(i)], io->set.y.data + i, 4) != 0;
-    CHECK(differ == 0);
+    CHECK(differing_floats(ref.data(), io->set.y.data, ref.size()) == 0);
   }
   // forward() takes the direct form with shift 0.
   L::forward(p->set, io->set.x.map(), io->set.y.map(), c->set);
@@ -176,7 +181,6 @@ void check_direct_stats() {
   const std::vector<float> z_ref(xs->set.y.data, xs->set.y.data + L::out_size * B);
   std::vector<float> xhat_ref(z_ref.size()), y_ref(z_ref.size()), r_ref(std::size_t(P) * B);
   {
-    using pig::nn::detail::view_as_mut;
     Eigen::Map<Eigen::Matrix<float, 16, P * B>> z(xs->set.y.data), xh(xhat_ref.data()), y(y_ref.data());
     Eigen::Map<Eigen::Matrix<float, P * B, 1>> r(r_ref.data());
     xh = z;
@@ -207,14 +211,9 @@ void check_direct_stats() {
   };
   pig::nn::detail::for_each_block<B, Nb>(block);
   CHECK(mu_wrong == 0);
-  const auto differ = [](const std::vector<float>& a, const float* b) {
-    int n = 0;
-    for (std::size_t i = 0; i < a.size(); ++i) n += std::memcmp(&a[i], b + i, 4) != 0;
-    return n;
-  };
-  CHECK(differ(r_ref, rstd.data()) == 0);
-  CHECK(differ(xhat_ref, io->set.y.data) == 0);
-  CHECK(differ(y_ref, yn.data()) == 0);
+  CHECK(differing_floats(r_ref.data(), rstd.data(), r_ref.size()) == 0);
+  CHECK(differing_floats(xhat_ref.data(), io->set.y.data, xhat_ref.size()) == 0);
+  CHECK(differing_floats(y_ref.data(), yn.data(), y_ref.size()) == 0);
 }
 
 /// WinogradK4S2's chunked input transform against its whole-tile form, bit

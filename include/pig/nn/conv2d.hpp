@@ -313,6 +313,10 @@ struct Conv2D {
   template <int B>
   static constexpr bool direct = std::is_same_v<S, float> && !winograd<B> && Direct::applies &&
                                  KernelPack<B>::blocked && Direct::scratch_size <= K * P * block<B>;
+  /// Whether the direct form can also hand a following ChannelNorm its
+  /// statistics (forward_direct_stats): 16 output channels.
+  template <int B>
+  static constexpr bool direct_stats = direct<B> && Direct::stats_applies;
   /// The forward's packed kernel: KernelPack, or the 9 Winograd point kernels.
   template <int B>
   static constexpr int packed_kernel_size() {
@@ -397,13 +401,10 @@ struct Conv2D {
   /// one block of at most block<CB> images.
   template <class X, class Y, int CB>
   static bool forward_direct(const Eigen::MatrixBase<X>& x, S shift, const Eigen::MatrixBase<Y>& y, Cache<CB>& c) {
-    constexpr int N = check_shapes<X, Y>();
+    check_shapes<X, Y>();
     if constexpr (direct<CB>) {
-      static_assert(N <= block<CB>, "Conv2D::forward_direct: one block of images at most");
       if (Direct::available()) {
-        for (int b = 0; b < N; ++b)
-          Direct::forward(x.derived().data() + std::ptrdiff_t(b) * x.outerStride(), shift, c.kp.data, c.col.data,
-                          out(y).data() + std::ptrdiff_t(b) * y.outerStride());
+        run_direct<false>(x, shift, y, c, nullptr, nullptr, S(0));
         return true;
       }
     }
@@ -419,14 +420,10 @@ struct Conv2D {
   template <class X, class Y, int CB>
   static bool forward_direct_stats(const Eigen::MatrixBase<X>& x, S shift, const Eigen::MatrixBase<Y>& y,
                                    Cache<CB>& c, S eps, S* mu, S* rstd) {
-    constexpr int N = check_shapes<X, Y>();
-    if constexpr (direct<CB> && Cout == 16) {
-      static_assert(N <= block<CB>, "Conv2D::forward_direct_stats: one block of images at most");
+    check_shapes<X, Y>();
+    if constexpr (direct_stats<CB>) {
       if (Direct::stats_available()) {
-        for (int b = 0; b < N; ++b)
-          Direct::template forward<true>(x.derived().data() + std::ptrdiff_t(b) * x.outerStride(), shift, c.kp.data,
-                                         c.col.data, out(y).data() + std::ptrdiff_t(b) * y.outerStride(),
-                                         mu + std::ptrdiff_t(b) * P, rstd + std::ptrdiff_t(b) * P, eps);
+        run_direct<true>(x, shift, y, c, mu, rstd, eps);
         return true;
       }
     }
@@ -529,6 +526,20 @@ struct Conv2D {
   }
 
  private:
+  /// The direct form over one block of images (forward_direct, and with
+  /// Stats forward_direct_stats): image b of x, y, mu and rstd in turn.
+  template <bool Stats, class X, class Y, int CB>
+  static void run_direct(const Eigen::MatrixBase<X>& x, S shift, const Eigen::MatrixBase<Y>& y, Cache<CB>& c,
+                         S* mu, S* rstd, S eps) {
+    constexpr int N = X::ColsAtCompileTime;
+    static_assert(N <= block<CB>, "Conv2D::forward_direct: one block of images at most");
+    for (int b = 0; b < N; ++b)
+      Direct::template forward<Stats>(x.derived().data() + std::ptrdiff_t(b) * x.outerStride(), shift, c.kp.data,
+                                      c.col.data, out(y).data() + std::ptrdiff_t(b) * y.outerStride(),
+                                      Stats ? mu + std::ptrdiff_t(b) * P : nullptr,
+                                      Stats ? rstd + std::ptrdiff_t(b) * P : nullptr, eps);
+  }
+
   template <class X, class Y>
   static constexpr int check_shapes() {
     static_assert(std::is_same_v<typename X::Scalar, S> && std::is_same_v<typename Y::Scalar, S>,

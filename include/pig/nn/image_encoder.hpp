@@ -115,7 +115,7 @@ struct ImageEncoder {
     /// Whether the conv hands the norm its statistics at batch B (Conv2D::
     /// forward_direct_stats): the first stage, in the direct form, at 16 channels.
     template <int B>
-    static constexpr bool fused_stats = I == 0 && Conv::template direct<B> && Conv::out_channels == 16;
+    static constexpr bool fused_stats = I == 0 && Conv::template direct_stats<B>;
   };
 
   /// Parameters (or, with Grad, gradients) of stage I: conv.w, norm.scale, norm.bias.

@@ -69,7 +69,8 @@ struct K4S2Direct {
   /// output's channels with ChannelNorm's floats (channel_stats.hpp): 16
   /// output channels, where one output row's channel-major tile holds all of
   /// them, and Stats16 exact here.
-  static bool stats_available() { return Cout == 16 && available() && Stats16::exact(); }
+  static constexpr bool stats_applies = applies && Cout == 16;
+  static bool stats_available() { return stats_applies && available() && Stats16::exact(); }
 
 #if PIG_SIMD_X86
   /// y (P x Cout channels-last, one image) = conv(x - shift) (x: H x W x Cin,
@@ -122,7 +123,7 @@ struct K4S2Direct {
           }
         }
         if constexpr (Stats) {
-          static_assert(Cout == 16, "K4S2Direct: the statistics need all channels in one 16-row tile");
+          static_assert(stats_applies, "K4S2Direct: the statistics need all channels in one 16-row tile");
           for (int p0 = 0; p0 < Wo; p0 += 16) Stats16::run(&rows[0][p0], Wo, eps, mu + i * Wo + p0, rstd + i * Wo + p0);
         }
         // Channel-major row -> channels-last output, 16 pixels at a time.
