@@ -292,3 +292,24 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   pig_cli_expect("plot --until with no number exits 2" 2 "--until needs a number, got .20k." plot ${cli_run}
                  --until 20k --out ${cli_run}_x.png)
 endif()
+
+# The Python tests (tests/python: pig report's statistics, tools/report.py), run by
+# pytest with the system Python, which has the Debian numpy, matplotlib and scipy that
+# tools/setup.sh --tests installs. Added only where `python3 -m pytest` runs at configure
+# time; the sanitizer tree skips them, as its flags do not reach Python.
+if(NOT PIG_SANITIZE)
+  find_program(PIG_PYTEST_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  find_program(PIG_PYTEST_PYTHON NAMES python3)
+  if(PIG_PYTEST_PYTHON)
+    execute_process(COMMAND ${PIG_PYTEST_PYTHON} -m pytest --version RESULT_VARIABLE pig_pytest_rc OUTPUT_QUIET
+                    ERROR_QUIET)
+  endif()
+  if(PIG_PYTEST_PYTHON AND pig_pytest_rc EQUAL 0)
+    add_test(NAME "python: report" COMMAND ${PIG_PYTEST_PYTHON} -m pytest -q -p no:cacheprovider
+                                           ${CMAKE_CURRENT_SOURCE_DIR}/python)
+    # No cache or bytecode files in the source tree.
+    set_tests_properties("python: report" PROPERTIES ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+  else()
+    message(STATUS "python3 -m pytest not found: the test 'python: report' is not added (tools/setup.sh --tests)")
+  endif()
+endif()

@@ -35,6 +35,9 @@ const char* export_usage();
 /// `pig plot`: return and cost curves via tools/plot.py (tools/plot.cpp).
 int cmd_plot(int argc, char** argv);
 const char* plot_usage();
+/// `pig report`: per-task and across-task statistics of runs via tools/report.py (tools/report.cpp).
+int cmd_report(int argc, char** argv);
+const char* report_usage();
 /// `pig status`: where runs stand, from their run directories (tools/status.cpp).
 int cmd_status(int argc, char** argv);
 const char* status_usage();

@@ -25,6 +25,8 @@ const Command kCommands[] = {
     {"export", &pig::tools::cmd_export, &pig::tools::export_usage,
      "write a run's deployed controller (encoder, naive RSSM, actor) to a file"},
     {"plot", &pig::tools::cmd_plot, &pig::tools::plot_usage, "plot return and cost curves of runs (matplotlib)"},
+    {"report", &pig::tools::cmd_report, &pig::tools::report_usage,
+     "per-task and across-task statistics of runs with bootstrap CIs (Markdown, PNGs)"},
     {"status", &pig::tools::cmd_status, &pig::tools::status_usage,
      "where runs stand: progress, last evaluation, multiplier, checkpoint, binaries"},
 };

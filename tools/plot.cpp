@@ -1,11 +1,6 @@
 // SPDX-License-Identifier: MIT
 // pig plot: return and cost curves of one or more runs, drawn by tools/plot.py
-// (matplotlib) with the system Python. The script is looked up next to the
-// executable's source tree: beside the binary (installed as share/pig/plot.py
-// or copied), then the source directory this binary was built from.
-
-#include <sys/wait.h>
-#include <unistd.h>
+// (matplotlib) with the system Python, found and run by tools/python_script.hpp.
 
 #include <cstdio>
 #include <cstdlib>
@@ -16,10 +11,7 @@
 
 #include "commands.hpp"
 #include "number.hpp"
-
-#ifndef PIG_TOOLS_SOURCE_DIR
-#define PIG_TOOLS_SOURCE_DIR ""
-#endif
+#include "python_script.hpp"
 
 namespace fs = std::filesystem;
 
@@ -44,24 +36,6 @@ const char* plot_usage() {
          "                     mean over its runs and their standard deviation across runs, at\n"
          "                     each x that all its runs reached (with --multiplier, lambda too)\n";
 }
-
-namespace {
-
-std::string find_script() {
-  std::vector<fs::path> candidates;
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    candidates.push_back(exe.parent_path() / "plot.py");
-    candidates.push_back(exe.parent_path().parent_path() / "share" / "pig" / "plot.py");
-  }
-  if (std::string(PIG_TOOLS_SOURCE_DIR).size() > 0) candidates.push_back(fs::path(PIG_TOOLS_SOURCE_DIR) / "plot.py");
-  for (const fs::path& p : candidates)
-    if (fs::is_regular_file(p, ec)) return p.string();
-  return {};
-}
-
-}  // namespace
 
 int cmd_plot(int argc, char** argv) {
   std::vector<std::string> runs, pass;
@@ -132,44 +106,11 @@ int cmd_plot(int argc, char** argv) {
       return kExitFailure;
     }
   }
-  const std::string script = find_script();
-  if (script.empty()) {
-    std::fprintf(stderr, "pig plot: cannot find plot.py (looked beside the executable and in '%s')\n",
-                 PIG_TOOLS_SOURCE_DIR);
-    return kExitFailure;
-  }
-  const char* python = "/usr/bin/python3";
-  if (access(python, X_OK) != 0) {
-    std::fprintf(stderr, "pig plot: %s not found; install python3 and python3-matplotlib\n", python);
-    return kExitFailure;
-  }
-  std::vector<std::string> args = {python, script};
-  args.insert(args.end(), runs.begin(), runs.end());
+  std::vector<std::string> args = runs;
   args.insert(args.end(), pass.begin(), pass.end());
-  std::vector<char*> cargv;
-  for (std::string& s : args) cargv.push_back(s.data());
-  cargv.push_back(nullptr);
-  std::fflush(stdout);
-  const pid_t pid = fork();
-  if (pid < 0) {
-    std::perror("pig plot: fork");
-    return kExitFailure;
-  }
-  if (pid == 0) {
-    execv(python, cargv.data());
-    std::perror("pig plot: exec /usr/bin/python3");
-    _exit(127);
-  }
-  int status = 0;
-  if (waitpid(pid, &status, 0) < 0) {
-    std::perror("pig plot: waitpid");
-    return kExitFailure;
-  }
-  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return kExitOk;
-  if (WIFEXITED(status))
-    std::fprintf(stderr, "pig plot: %s %s failed with exit code %d\n", python, script.c_str(), WEXITSTATUS(status));
-  else
-    std::fprintf(stderr, "pig plot: %s was killed by a signal\n", script.c_str());
+  const int rc = run_python_script("pig plot", "plot.py", "python3-matplotlib", args);
+  if (rc == 0) return kExitOk;
+  if (rc > 0) std::fprintf(stderr, "pig plot: plot.py failed with exit code %d\n", rc);
   return kExitFailure;
 }
 

@@ -3,10 +3,11 @@
 # Needs root, or sudo for a non-root user.
 set -euo pipefail
 # --tests adds clang and its sanitizer runtime: tools/test.sh builds the layer-level
-# test areas with clang under ASan+UBSan (it compiles them about 1.6x faster than g++).
+# test areas with clang under ASan+UBSan (it compiles them about 1.6x faster than g++),
+# and pytest with scipy for tests/python (pig report's statistics, checked against scipy).
 pkgs=(cmake ninja-build g++ libeigen3-dev libbox2d-dev doctest-dev libbenchmark-dev libpng-dev python3-matplotlib)
 if [ "${1:-}" = "--tests" ]; then
-  pkgs+=(clang libclang-rt-14-dev)
+  pkgs+=(clang libclang-rt-14-dev python3-pytest python3-scipy)
 fi
 missing=()
 for p in "${pkgs[@]}"; do
