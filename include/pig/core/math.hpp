@@ -46,8 +46,9 @@ S softplus(S x) {
 /// True when every coefficient is finite (no NaN, no Inf).
 ///
 /// Why not Eigen's allFinite()? It compiles to a scalar compare-and-branch per
-/// coefficient (it may stop at the first bad one), about 3 cycles each: 9 us of
-/// a 240 us batch-1 control step for a 64x64x3 frame. x * 0 is 0 for every
+/// coefficient (it may stop at the first bad one), which over a 64x64x3 frame
+/// was a visible part of a batch-1 control step (docs/perf-log.md, "kernels
+/// packed once"). x * 0 is 0 for every
 /// finite x and NaN for NaN and +-Inf, and a sum of zeros never overflows, so
 /// the sum below is NaN exactly when some coefficient is not finite (and 0 for
 /// no coefficient at all); it is a plain reduction, which Eigen vectorises.

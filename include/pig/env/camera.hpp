@@ -9,7 +9,8 @@
 /// pixel's ray analytically against the floor plane, vertical cylinders, yawed
 /// boxes and spheres, so the tilt of verticals under pitch is right too. Each
 /// primitive is only tested inside its projected screen rectangle, which keeps a
-/// 64x64 frame well under 100 us.
+/// 64x64 frame within the camera's frame-rate target (BM_CameraRender,
+/// bench/README.md).
 ///
 /// Pipeline per frame (all in member buffers, so render() allocates nothing):
 ///  1. background: floor casting (0.35 m checker, black beyond the floor edge and

@@ -6,12 +6,12 @@
 /// steps: the convolutions of the batch-1 image encoder under
 /// nn::Weights::Bf16Conv (nn/bf16_encoder.hpp).
 ///
-/// Why. Those products are bound by arithmetic, not by the weights' bytes
-/// (bench/README.md): a float FMA does 16 multiply-adds per 512-bit
-/// instruction, VDPBF16PS (AVX512_BF16) does 32, and on the project's Zen 5
-/// machine it issues as often (bench/README.md: 227 against 416 GFLOP/s in a
-/// register-only loop). The price is that the image side of each product is
-/// rounded to bf16 too, not only the kernel.
+/// Why. Those products are bound by arithmetic, not by the weights' bytes: a
+/// float FMA does 16 multiply-adds per 512-bit instruction, VDPBF16PS
+/// (AVX512_BF16) does 32, and on the project's Zen 5 machine it issues as
+/// often (a register-only loop of each: docs/perf-log.md, "the encoder's
+/// convolutions as bf16 dot products"). The price is that the image side of
+/// each product is rounded to bf16 too, not only the kernel.
 ///
 /// The sum, the same in every kernel. For each output (i, j), with pairs
 /// p = 0 .. K/2 - 1 of adjacent depths (2p, 2p + 1), starting from 0:

@@ -22,8 +22,7 @@
 /// The im2col stage makes no patch matrix: its input is rounded into a
 /// zero-bordered bf16 image and the product reads each patch's 4 rows there
 /// (Bf16Operand::k4s2_patches): a profile found most of this function's
-/// quarter of the encoder's time in that copy, done on uint16 a scalar at a
-/// time. The patches' values and their order are im2col's, so are the sums.
+/// time in that copy, done on uint16 a scalar at a time. The patches' values and their order are im2col's, so are the sums.
 ///
 /// Only forward exists: nothing trains through the copies.
 

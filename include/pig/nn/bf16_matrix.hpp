@@ -8,7 +8,7 @@
 /// Why. At batch 1 every dense weight is read once per step and none is read
 /// again before the whole set (about 5 MB of float at Small) has gone through
 /// the 1 MB L2, so the dense part of a control step is bound by how fast the
-/// weights stream from L3 (bench/README.md). Halving their bytes halves that
+/// weights stream from L3 (docs/perf-log.md). Halving their bytes halves that
 /// time. DreamerV3 runs its policy (and its training) with
 /// `jax.compute_dtype: bfloat16`; here only the stored weights are rounded:
 /// the activations and every sum stay float.
@@ -172,7 +172,8 @@ class Bf16Matrix {
                   "Bf16Matrix::pack: the matrix must be Rows x Cols.");
     // The offset is written out rather than index(): with the division and
     // remainder of index() in the inner loop GCC 12 leaves the loop scalar,
-    // and a Small policy's freeze took 4.2-5.1 ms instead of 0.35.
+    // and a Small policy's freeze became many times slower (docs/perf-log.md,
+    // "the encoder's convolutions as bf16 dot products").
     for (int b = 0; b < blocks; ++b)
       for (int k = 0; k < Cols; ++k) {
         std::uint16_t* dst = w_.get() + (static_cast<std::size_t>(b) * Cols + k) * 16;

@@ -176,8 +176,8 @@ struct ChannelNorm {
   /// the whole block before the next starts (forward: the channel sums, then
   /// 1/sigma, then the elementwise pass), so one column's chain of horizontal
   /// sums, sqrt and division no longer holds up the next column's work. Same
-  /// floats as one column at a time; forward about 2x faster at C = 16
-  /// (BM_ChannelNorm), backward about 1.3x.
+  /// floats as one column at a time, faster both ways (BM_ChannelNorm;
+  /// docs/perf-log.md, "the image norm in blocks of columns").
   static constexpr int kBlock = 16;
 
   /// forward_cols on columns n0 .. n0 + NB - 1.
@@ -196,7 +196,8 @@ struct ChannelNorm {
   /// xhat = (z - mu) r and y = silu(scale xhat + bias) for one column.
   /// Always inlined into its loops, as it was when it was their body: as a
   /// call (with Eigen's exp called out of line from it) the 16-channel norm
-  /// took 2 µs more at Small.
+  /// was measurably slower at Small (docs/perf-log.md, "the first stage's norm
+  /// statistics from its conv").
   template <class ZC, class XC, class YC>
   EIGEN_ALWAYS_INLINE static void normalise_col(const Params& p, const ZC& z, S mu, S r, XC xhat, YC y) {
     using Col = Eigen::Array<S, C, 1>;

@@ -17,10 +17,10 @@
 /// Where the 16 channels of 16 pixels are at hand as 16 channel-major vectors
 /// (the direct first-stage conv holds them so before it transposes them to
 /// channels-last, k4s2_direct.hpp), the same sums are vertical adds, one per
-/// pair of vectors, for 16 pixels at a time. At Small and batch 1 the first
-/// stage's norm took 7.5 µs after its 8.7 µs conv; with the statistics from
-/// the conv it takes 4.5 (bench/README.md, "The first stage's norm statistics
-/// from its conv").
+/// pair of vectors, for 16 pixels at a time. At Small and batch 1 that takes
+/// a large part of the first stage's norm off (BM_Conv/enc0_64x64x3-16/norm
+/// against .../norm_unfused; docs/perf-log.md, "the first stage's norm
+/// statistics from its conv").
 ///
 /// The order. A vertical form gives the definition's floats only if it adds in
 /// the order Eigen does, and Eigen sums a fixed 16-float column in an order set

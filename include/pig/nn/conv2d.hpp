@@ -33,7 +33,7 @@
 /// product instead (winograd_k4s2.hpp): 9/16 of the GEMM work, the same
 /// result up to rounding. The encoder's first stage (3 channels) stays on
 /// im2col's sum, which on an AVX-512 CPU runs without the patch matrix
-/// (k4s2_direct.hpp: the same floats, about 1.45x faster). The 4-tile last
+/// (k4s2_direct.hpp: the same floats, faster). The 4-tile last
 /// stage at batch 1 pays only with its transformed kernel packed once and
 /// kept (kWinogradMinTiles below), as the agents and the controller do.
 /// ConvAlgo::Im2col and ConvAlgo::Winograd force one form (tests compare the
@@ -276,10 +276,10 @@ struct Conv2D {
   /// pack its kernels once per parameter change, not per call (the agents'
   /// act() once per update, the trainer's evaluation once per evaluation,
   /// deploy::Controller once per load), and there the Winograd form is faster
-  /// at 16 tiles and at 4 (BM_Conv on Zen 5, bench/README.md "Kernels packed
-  /// once": 22.5 against 34.3 us, 23.5 against 33.8). A caller that packs on
-  /// every call (Policy::act, Scaffolder's exploration policy) pays the kernel
-  /// transform each time: at 4 tiles 78.5 against im2col's 47.8 us.
+  /// at 16 tiles and at 4 (BM_Conv/enc{2,3}_.../forward1_packed;
+  /// docs/perf-log.md, "kernels packed once"). A caller that packs on every
+  /// call (Policy::act, Scaffolder's exploration policy) pays the kernel
+  /// transform each time, which at 4 tiles makes the form slower than im2col.
   static constexpr int kWinogradMinTiles = 4;
   using Form = detail::ConvForm<S, Wino, Algo, K, P, kWinogradMinTiles>;
 

@@ -68,8 +68,9 @@ struct ConvTranspose2D {
 
  private:
   /// Auto's least tile count for the Winograd form: 64. Below it the
-  /// transposed kernel, read with a stride, makes the form slower (the
-  /// decoder's 4x4x128 -> 64 stage at batch 1: 689 us against 137, Zen 3).
+  /// transposed kernel, read with a stride, makes the form slower (several
+  /// times slower than im2col on the decoder's 4x4x128 -> 64 stage at batch 1:
+  /// docs/perf-log.md, "Winograd convolutions").
   static constexpr int kWinogradMinTiles = 64;
   using Form = detail::ConvForm<S, Wino, Algo, K, P, kWinogradMinTiles>;
 

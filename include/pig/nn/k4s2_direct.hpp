@@ -9,9 +9,9 @@
 /// Why. At Small the first stage's im2col product is W (16 x 48) times a
 /// (48 x 1024) patch matrix. With 16 output channels an sgemm tile holds one
 /// 16-row vector, so every broadcast of a patch value feeds one FMA and the
-/// tile is bound by its loads: 164 GFLOP/s where the 32-row tiles reach
-/// 200-210, and the gather of the 196 KB patch matrix comes on top
-/// (bench/README.md, "The first stage without im2col"). Here the roles swap:
+/// tile is bound by its loads, well below the rate of the 32-row tiles, and
+/// the gather of the 196 KB patch matrix comes on top (docs/perf-log.md,
+/// "the first stage without im2col"). Here the roles swap:
 /// the vector lanes hold 16 neighbouring output pixels and the broadcasts are
 /// kernel entries, so a 32-pixel x 8-channel tile loads two vectors and
 /// broadcasts eight values for 16 FMAs.
@@ -190,7 +190,9 @@ struct K4S2Direct {
   /// unmasked intrinsics pass an undefined source that -Wuninitialized
   /// reports where the tests build without optimisation of it. Always
   /// inlined: called from both forms of forward(), GCC would otherwise make
-  /// it a call that copies r through memory (1.5 µs of the 8.6 at Small).
+  /// it a call that copies r through memory, a visible share of the conv's
+  /// time at Small (docs/perf-log.md, "the first stage's norm statistics
+  /// from its conv").
   __attribute__((target("avx512f"), always_inline)) static inline void transpose16(__m512 r[16]) {
     constexpr __mmask16 all = 0xFFFF;
     constexpr __mmask8 all8 = 0xFF;

@@ -67,8 +67,8 @@ struct WinogradK4S2 {
   /// direct im2col product is faster; where that is depends on the layer
   /// (Conv2D and ConvTranspose2D pass their own, bench/README.md, BM_Conv).
   /// With 3 image channels the point GEMMs are 12 deep and a prototype on
-  /// 64x64x3 -> 16 gained 0.8-1.4x forward, 1.1x backward: not worth a second
-  /// form of the encoder's first and the decoder's last stage.
+  /// 64x64x3 -> 16 gained little (forward, at times it lost; backward too):
+  /// not worth a second form of the encoder's first and the decoder's last stage.
   template <int B, int MinTiles>
   static constexpr bool pays = applicable && C >= 8 && T * B >= MinTiles;
 
@@ -174,8 +174,8 @@ struct WinogradK4S2 {
   /// stay in registers, where transform_input_tiles moves its 9 x 4C inputs
   /// and 9 x 4C intermediates through the stack. Each entry is the same
   /// expression of the same inputs, so V is the same, bit for bit
-  /// (tests/conv/test_conv_layers.cpp); at batch 1 it is 1.3-1.8x faster on
-  /// the Small encoder's stages 1-3 (bench/README.md).
+  /// (tests/conv/test_conv_layers.cpp); at batch 1 it is faster on the Small
+  /// encoder's stages 1-3 (docs/perf-log.md, "the first stage without im2col").
   template <int N>
   static void transform_input_chunked(const S* x, std::ptrdiff_t x_stride, S* V) {
     using Chunk = Eigen::Array<S, kChunk, 1>;
