@@ -46,6 +46,23 @@ target_include_directories(pig INTERFACE
 target_compile_features(pig INTERFACE cxx_std_17)
 target_link_libraries(pig INTERFACE Eigen3::Eigen)
 
+# pig::compiled: pig::pig with the hand-written kernels compiled once into a
+# static library instead of in every translation unit that multiplies
+# (kernels/linkage.hpp; fmt and spdlog offer the same choice). Same code, same
+# floats; our own tests, benches, tools and examples link it. -O3 without
+# -march: the kernels pick their instruction set at run time (target
+# attributes), so the library runs on any x86-64 CPU.
+add_library(pig_compiled STATIC src/pig_compiled.cpp)
+add_library(pig::compiled ALIAS pig_compiled)
+set_target_properties(pig_compiled PROPERTIES EXPORT_NAME compiled POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(pig_compiled PUBLIC pig)
+target_compile_definitions(pig_compiled PUBLIC PIG_COMPILED=1)
+target_compile_options(pig_compiled PRIVATE -O3 -Wall -Wextra)
+if(PIG_SANITIZE)
+  target_compile_options(pig_compiled PRIVATE -O1 -fsanitize=address,undefined -fno-omit-frame-pointer
+                         -fno-sanitize-recover=undefined)
+endif()
+
 # pig::env: the Box2D safety-navigation suite (and PNG output of its views).
 set(PIG_HAVE_ENV OFF)
 if(box2d_FOUND AND PNG_FOUND)
@@ -105,7 +122,7 @@ endif()
 
 # Install and export: find_package(pig) gives pig::pig, and pig::env when Box2D is present.
 install(DIRECTORY include/pig DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS pig EXPORT pigTargets)
+install(TARGETS pig pig_compiled EXPORT pigTargets)
 install(EXPORT pigTargets NAMESPACE pig:: DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/pig)
 if(PIG_HAVE_ENV)
   install(TARGETS pig_env EXPORT pigEnvTargets)

@@ -1,7 +1,7 @@
 # One binary, pig_bench: every speed and memory target lives here, never in tests.
 find_package(benchmark 1.7 REQUIRED)
 file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
-set(pig_bench_libs pig::pig)
+set(pig_bench_libs pig::compiled)
 if(PIG_HAVE_ENV)
   list(APPEND pig_bench_libs pig::env)
 else()

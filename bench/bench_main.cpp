@@ -7,7 +7,7 @@
 #include <type_traits>
 #include <vector>
 
-#include "pig/core/gemm.hpp"
+#include "pig/kernels/gemm.hpp"
 
 #include "bench_util.hpp"
 
@@ -23,7 +23,7 @@ void BM_GemmPeak(benchmark::State& state) {
 }
 BENCHMARK(BM_GemmPeak)->Unit(benchmark::kMillisecond);
 
-// C (M x N) = A * B through pig::gemm (pig's float kernel, core/sgemm.hpp) and,
+// C (M x N) = A * B through pig::gemm (pig's float kernel, kernels/sgemm.hpp) and,
 // beside it, through Eigen's GEBP kernel (a dynamic-size product: it allocates
 // its packing buffers, which costs little at these sizes). TA: A is a
 // transposed map (backward dx = W^T dy); TB: B is (the weight gradient

@@ -9,7 +9,7 @@
 #include <memory>
 
 #include "bench_util.hpp"
-#include "pig/core/gemm.hpp"
+#include "pig/kernels/gemm.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"
 #include "pig/nn/channel_norm.hpp"

@@ -57,18 +57,18 @@ function(pig_test_area area)
   doctest_discover_tests(${exe} TEST_PREFIX "${area}/" ADD_LABELS 1)
 endfunction()
 
-pig_test_area(core pig::pig)
-pig_test_area(nn pig::pig)
-pig_test_area(conv pig::pig)
-pig_test_area(compose pig::pig)
-pig_test_area(dist pig::pig)
-pig_test_area(model pig::pig)
-pig_test_area(agent pig::pig)
-pig_test_area(train pig::pig)
-pig_test_area(pig pig::pig)
+pig_test_area(core pig::compiled)
+pig_test_area(nn pig::compiled)
+pig_test_area(conv pig::compiled)
+pig_test_area(compose pig::compiled)
+pig_test_area(dist pig::compiled)
+pig_test_area(model pig::compiled)
+pig_test_area(agent pig::compiled)
+pig_test_area(train pig::compiled)
+pig_test_area(pig pig::compiled)
 if(PIG_HAVE_ENV)
-  pig_test_area(env pig::env)
-  pig_test_area(camera pig::env)
+  pig_test_area(env pig::env pig::compiled)
+  pig_test_area(camera pig::env pig::compiled)
 endif()
 
 # Compile-fail tests: each tests/compile_fail/NAME.cpp starts with "// expect: REGEX".
@@ -100,8 +100,11 @@ if(NOT PIG_SANITIZE AND "package" IN_LIST PIG_TEST_AREAS)
                    ${CMAKE_BINARY_DIR}/_consumer --build-generator ${CMAKE_GENERATOR}
                    --build-options -DCMAKE_PREFIX_PATH=${pkg_prefix} -DCMAKE_BUILD_TYPE=Release
                    --test-command pig_consumer)
-  set_tests_properties("package: consumer" PROPERTIES FIXTURES_REQUIRED pig_installed
+  set_tests_properties("package: consumer" PROPERTIES FIXTURES_REQUIRED pig_installed FIXTURES_SETUP pig_consumer_built
                        PASS_REGULAR_EXPRESSION "pig consumer ok")
+  add_test(NAME "package: compiled consumer" COMMAND ${CMAKE_BINARY_DIR}/_consumer/pig_consumer_compiled)
+  set_tests_properties("package: compiled consumer" PROPERTIES FIXTURES_REQUIRED pig_consumer_built
+                       PASS_REGULAR_EXPRESSION "pig compiled consumer ok")
 endif()
 
 # The trainer tests drive real tasks of the env suite.

@@ -4,7 +4,7 @@ if(tool_srcs)
   add_executable(pig_cli ${tool_srcs})
   set_target_properties(pig_cli PROPERTIES OUTPUT_NAME pig)
   target_include_directories(pig_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(pig_cli PRIVATE pig::env pig_fast)
+  target_link_libraries(pig_cli PRIVATE pig::env pig::compiled pig_fast)
   # The CLI smoke tests run only Tiny models of some methods: tools/test.sh sets
   # PIG_CLI_TINY_ONLY and PIG_CLI_TINY_METHODS to cut the tool's compile time (each
   # method's models are one translation unit of minutes); the default build

@@ -18,7 +18,7 @@
 #include "pig/nn/channel_norm.hpp"
 #include "pig/nn/conv2d.hpp"
 #include "pig/nn/conv_transpose2d.hpp"
-#include "pig/nn/winograd_k4s2.hpp"
+#include "pig/kernels/winograd_k4s2.hpp"
 
 namespace test_conv_layers {
 

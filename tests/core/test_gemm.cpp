@@ -231,7 +231,7 @@ TEST_CASE_TEMPLATE("packed left operand: the same floats as gemm, without repack
 
 namespace {
 
-/// The sum core/sgemm.hpp defines, written from its comment on unpacked
+/// The sum kernels/sgemm.hpp defines, written from its comment on unpacked
 /// operands: depth blocks of kSgemmKc in order, each summed from 0 by fma in
 /// ascending depth, then C = fma(alpha, s, C).
 std::vector<float> sgemm_definition(int m, int n, int k, const std::vector<float>& a, bool ta,

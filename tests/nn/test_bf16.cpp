@@ -1,10 +1,10 @@
 // SPDX-License-Identifier: MIT
-// bf16 weights for the acting path (nn/bf16_matrix.hpp, nn/bf16_layers.hpp):
+// bf16 weights for the acting path (kernels/bf16_matrix.hpp, nn/bf16_layers.hpp):
 // the rounding against hand-worked bit patterns; every product kernel the CPU
 // has against the portable one, bit for bit; the product against a double sum
 // over the rounded weights; the packed Dense, GRU and MLP head against the
 // float layers holding the rounded weights. The bf16 dot product of
-// nn::Weights::Bf16Conv (nn/bf16_dot.hpp): hand-worked sums that show its
+// nn::Weights::Bf16Conv (kernels/bf16_dot.hpp): hand-worked sums that show its
 // order and its flushes, every kernel against the portable one bit for bit,
 // against a double sum; the bf16 encoder against the float one.
 
@@ -20,10 +20,10 @@
 #include <vector>
 
 #include "nn_test_util.hpp"
-#include "pig/nn/bf16_dot.hpp"
+#include "pig/kernels/bf16_dot.hpp"
 #include "pig/nn/bf16_encoder.hpp"
 #include "pig/nn/bf16_layers.hpp"
-#include "pig/nn/bf16_matrix.hpp"
+#include "pig/kernels/bf16_matrix.hpp"
 
 namespace test_bf16 {
 

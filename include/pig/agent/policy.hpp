@@ -35,7 +35,7 @@
 #include <type_traits>
 
 #include "pig/core/error.hpp"
-#include "pig/core/gemm.hpp"
+#include "pig/kernels/gemm.hpp"
 #include "pig/core/math.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"

@@ -46,7 +46,7 @@
 #include <type_traits>
 
 #include "pig/core/error.hpp"
-#include "pig/core/gemm.hpp"
+#include "pig/kernels/gemm.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"
 #include "pig/dist/mse.hpp"

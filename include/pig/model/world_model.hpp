@@ -36,7 +36,7 @@
 #include <memory>
 
 #include "pig/core/error.hpp"
-#include "pig/core/gemm.hpp"
+#include "pig/kernels/gemm.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor_set.hpp"
 #include "pig/dist/bernoulli.hpp"

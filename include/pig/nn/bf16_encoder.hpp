@@ -2,7 +2,7 @@
 #pragma once
 /// \file
 /// Bf16ConvEncoder<Enc>: ImageEncoder's forward (nn/image_encoder.hpp) with
-/// every convolution product on bf16 (nn/bf16_dot.hpp), for the acting path
+/// every convolution product on bf16 (kernels/bf16_dot.hpp), for the acting path
 /// that nn::Weights::Bf16Conv selects (agent/policy.hpp, deploy/controller.hpp).
 ///
 ///     Data                     the stages' kernels in bf16 and the bf16
@@ -35,7 +35,7 @@
 #include <utility>
 #include <vector>
 
-#include "pig/nn/bf16_dot.hpp"
+#include "pig/kernels/bf16_dot.hpp"
 #include "pig/nn/conv2d.hpp"
 #include "pig/nn/image_encoder.hpp"
 

@@ -2,7 +2,7 @@
 #pragma once
 /// \file
 /// Bf16Packed<L>: layer L's forward with its weight matrices read from bf16
-/// copies (nn/bf16_matrix.hpp), for the batch-1 acting path that
+/// copies (kernels/bf16_matrix.hpp), for the batch-1 acting path that
 /// nn::Weights::Bf16 selects (agent/policy.hpp, deploy/controller.hpp).
 ///
 ///     Data                     the bf16 copies of L's weight matrices (none
@@ -22,7 +22,7 @@
 #include <tuple>
 #include <utility>
 
-#include "pig/nn/bf16_matrix.hpp"
+#include "pig/kernels/bf16_matrix.hpp"
 #include "pig/nn/dense.hpp"
 #include "pig/nn/gru.hpp"
 #include "pig/nn/mlp.hpp"

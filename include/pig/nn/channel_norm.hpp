@@ -28,7 +28,7 @@
 
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor.hpp"
-#include "pig/nn/channel_stats.hpp"
+#include "pig/kernels/channel_stats.hpp"
 #include "pig/nn/conv2d.hpp"
 #include "pig/nn/layer.hpp"
 

@@ -57,12 +57,12 @@
 #include <algorithm>
 #include <type_traits>
 
-#include "pig/core/gemm.hpp"
+#include "pig/kernels/gemm.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor.hpp"
 #include "pig/nn/layer.hpp"
-#include "pig/nn/k4s2_direct.hpp"
-#include "pig/nn/winograd_k4s2.hpp"
+#include "pig/kernels/k4s2_direct.hpp"
+#include "pig/kernels/winograd_k4s2.hpp"
 
 namespace pig::nn {
 

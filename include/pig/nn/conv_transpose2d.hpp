@@ -41,7 +41,7 @@
 #include <Eigen/Core>
 #include <type_traits>
 
-#include "pig/core/gemm.hpp"
+#include "pig/kernels/gemm.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor.hpp"
 #include "pig/nn/conv2d.hpp"

@@ -28,7 +28,7 @@
 
 #include <Eigen/Core>
 
-#include "pig/core/gemm.hpp"
+#include "pig/kernels/gemm.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor.hpp"
 #include "pig/nn/layer.hpp"

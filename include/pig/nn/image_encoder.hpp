@@ -32,7 +32,7 @@
 #include <type_traits>
 #include <utility>
 
-#include "pig/core/gemm.hpp"
+#include "pig/kernels/gemm.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor.hpp"
 #include "pig/nn/channel_norm.hpp"

@@ -4,7 +4,7 @@
 /// gemm(C, A, B, alpha, beta): C = alpha * A * B + beta * C without allocating
 /// and without putting packing buffers on the stack.
 ///
-/// Float products that gemm() blocks run pig's own kernel (core/sgemm.hpp):
+/// Float products that gemm() blocks run pig's own kernel (kernels/sgemm.hpp):
 /// faster than Eigen's on the project's machine, and summed in one documented
 /// order on every CPU. Float matrix-vector products with a column-major A
 /// (the layers of a batch-1 step) run its sgemv on the same sum. Doubles (the
@@ -45,7 +45,7 @@
 #include <type_traits>
 
 #include "pig/core/config.hpp"
-#include "pig/core/sgemm.hpp"
+#include "pig/kernels/sgemm.hpp"
 #include "pig/core/tensor.hpp"
 
 namespace pig {
@@ -239,7 +239,7 @@ inline constexpr long kLazyProductMacs = 20 * 20 * 20;
 template <class S = DefaultScalar>
 void warm_up_gemm() {
   if constexpr (std::is_same_v<S, float>)
-    (void)detail::SgemmScratch::get();
+    detail::sgemm_warm_up();
   else
     (void)detail::GemmScratch<S>::get();
 }
@@ -259,7 +259,7 @@ void gemm(const Eigen::MatrixBase<DC>& C_, const Eigen::MatrixBase<DA>& A, const
   static_assert(!DC::IsRowMajor || M == 1, "gemm: C must be column-major.");
   DC& C = out(C_);
   if constexpr (detail::gemv_form<DC, DA, DB>) {
-    // A float matrix-vector product on sgemm's sum (core/sgemm.hpp).
+    // A float matrix-vector product on sgemm's sum (kernels/sgemm.hpp).
     detail::scale_for_accumulate(C, beta);
     detail::sgemv(M, K, A.derived().data(), A.outerStride(), B.derived().data(), B.innerStride(), C.data(), alpha);
   } else if constexpr (N == 1 || M == 1 || static_cast<long>(M) * N * K <= detail::kLazyProductMacs) {
@@ -309,7 +309,7 @@ void gemm(const Eigen::MatrixBase<DC>& C_, const Eigen::MatrixBase<DA>& A, const
 /// 512 KiB), as long as the product itself.
 ///
 /// For floats, pack() lays A out in sgemm's 32-row panels over the whole
-/// depth (core/sgemm.hpp), and product() gives gemm()'s floats for a B of any
+/// depth (kernels/sgemm.hpp), and product() gives gemm()'s floats for a B of any
 /// column count: the kernel's sum does not depend on the blocking.
 /// For doubles, pack() lays A out in the blocks gemm() would make for an
 /// (M x K) * (K x N) product, in the order gemm()'s loop visits them (row
@@ -418,7 +418,7 @@ struct PackedLhs {
       eigen_assert(B.innerStride() == 1 && C.innerStride() == 1);
       if constexpr (std::is_same_v<S, float>) {
         // Every kernel sums each output in the same order whatever the column
-        // count, so this gives gemm()'s floats for any Nc (core/sgemm.hpp);
+        // count, so this gives gemm()'s floats for any Nc (kernels/sgemm.hpp);
         // beta = 0 writes C without zeroing it first, as in gemm().
         if (beta != S(0)) detail::scale_for_accumulate(C, beta);
         detail::sgemm(M, Nc, K, detail::SgemmOperand{nullptr, 0, 0}, detail::sgemm_operand(B), C.data(),

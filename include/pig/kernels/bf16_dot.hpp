@@ -48,8 +48,8 @@
 #include <new>
 
 #include "pig/core/error.hpp"
-#include "pig/core/simd.hpp"
-#include "pig/nn/bf16_matrix.hpp"
+#include "pig/kernels/simd.hpp"
+#include "pig/kernels/bf16_matrix.hpp"
 
 namespace pig::nn {
 

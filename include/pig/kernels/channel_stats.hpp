@@ -45,7 +45,7 @@
 #include <cstdint>
 #include <cstring>
 
-#include "pig/core/simd.hpp"
+#include "pig/kernels/simd.hpp"
 
 namespace pig::nn::detail {
 

@@ -45,7 +45,7 @@
 #include <Eigen/Core>
 #include <cstddef>
 
-#include "pig/core/gemm.hpp"
+#include "pig/kernels/gemm.hpp"
 #include "pig/core/tensor.hpp"
 
 namespace pig::nn::detail {

@@ -45,7 +45,7 @@
 #include <type_traits>
 
 #include "pig/core/error.hpp"
-#include "pig/core/simd.hpp"
+#include "pig/kernels/simd.hpp"
 #include "pig/core/tensor.hpp"
 
 namespace pig::nn {

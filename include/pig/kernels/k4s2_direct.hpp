@@ -30,7 +30,7 @@
 /// The sum. Each output is s = 0; s = fma(w[o, k], x_k, s) for k = (kh*4 +
 /// kw)*Cin + c ascending, then y = fma(1, s, 0): exactly what sgemm computes
 /// for Conv2D's product W * X_col with alpha = 1 and beta = 0 when K <= 256 is
-/// one depth block (core/sgemm.hpp), so the two forms give the same floats
+/// one depth block (kernels/sgemm.hpp), so the two forms give the same floats
 /// (tests/conv/test_conv_layers.cpp checks them bit for bit). The kernel is read from
 /// Conv2D's packed form (PackedLhs: panels of 32 rows, depth-major).
 ///
@@ -43,9 +43,9 @@
 #include <cstddef>
 
 #include "pig/core/config.hpp"
-#include "pig/core/sgemm.hpp"
-#include "pig/core/simd.hpp"
-#include "pig/nn/channel_stats.hpp"
+#include "pig/kernels/sgemm.hpp"
+#include "pig/kernels/simd.hpp"
+#include "pig/kernels/channel_stats.hpp"
 
 namespace pig::nn::detail {
 

@@ -2,8 +2,8 @@
 #pragma once
 /// \file
 /// SimdKernel: the instruction sets pig's hand-written kernels come in (the
-/// float GEMM of core/sgemm.hpp, the bf16 matrix-vector product of
-/// nn/bf16_matrix.hpp), and which of them this CPU runs. Each family gives the
+/// float GEMM of kernels/sgemm.hpp, the bf16 matrix-vector product of
+/// kernels/bf16_matrix.hpp), and which of them this CPU runs. Each family gives the
 /// same bits in every form, so the choice, made at run time, changes speed
 /// only, and the library imposes no compiler flags.
 

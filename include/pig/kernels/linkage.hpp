@@ -1,0 +1,26 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// \file
+/// How the hand-written kernels are linked: header-only (the default) or
+/// compiled once into a library (PIG_COMPILED=1), as fmt and spdlog offer.
+///
+/// Header-only, every translation unit that multiplies compiles the kernels'
+/// definitions (kernels/*_impl.hpp) as inline functions. That is cheap with
+/// optimisation alone, but under AddressSanitizer the AVX-512 tiles of
+/// sgemm cost about 30 s of compile per translation unit on the project's
+/// machine, against 1 s for the rest of a unit that only multiplies: the
+/// instrumented unrolled register tiles. The compiled mode declares the
+/// kernels here and defines them once, in src/pig_compiled.cpp, which the
+/// CMake target pig::compiled builds and links (its users get PIG_COMPILED=1
+/// as a compile definition). Both modes run the same code, so they give the
+/// same floats; a program must use one mode in all its translation units.
+
+#ifndef PIG_COMPILED
+#define PIG_COMPILED 0
+#endif
+
+#if PIG_COMPILED
+#define PIG_KERNEL_FN
+#else
+#define PIG_KERNEL_FN inline
+#endif
