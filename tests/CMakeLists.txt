@@ -169,6 +169,14 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   set_tests_properties("cli: plot --until and --table write the numbers of the runs up to one budget" PROPERTIES
                        FIXTURES_REQUIRED pig_cli_run)
 
+  # Every registered task trains a few updates on the one model per (method, preset,
+  # obs), its vectors zero-padded into the record (train/trainer.hpp); the names come
+  # from the list a mistyped --task prints.
+  add_test(NAME "cli: every registered task trains a few updates"
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/train/cli_every_task.py ${cli_pig}
+                   ${CMAKE_CURRENT_BINARY_DIR}/data_cli/tasks)
+  set_tests_properties("cli: every registered task trains a few updates" PROPERTIES FIXTURES_REQUIRED pig_cli_clean
+                       PASS_REGULAR_EXPRESSION "tasks trained")
   add_test(NAME "cli: train pigdreamer tiny pixels"
            COMMAND ${cli_pig} train --method pigdreamer --preset tiny --obs pixels --steps 1200 --train-ratio 10
                    --eval-every 600 --eval-episodes 1 --log-every 200 --seed 1 --quiet --out ${cli_pig_run})

@@ -18,19 +18,19 @@ int run_safedreamer(const Job& job) {
   using model::ImageCodec;
   using model::Small;
   using model::Tiny;
-  using train::Goal1Lidar;
+  using train::RecordLidar;
   const std::string& preset = job.train.cfg.preset;
   const std::string& obs = job.train.cfg.obs;
 #if !PIG_CLI_TINY_ONLY
   if (preset == "small" && obs == "pixels")
     return run_job<agent::SafeDreamer<Small, ImageCodec>, train::PixelObs<Small::image>, Small, ImageCodec>(job);
   if (preset == "small" && obs == "lidar")
-    return run_job<agent::SafeDreamer<Small, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Small, Goal1Lidar>(
+    return run_job<agent::SafeDreamer<Small, RecordLidar>, train::VectorObs<train::kRecordSensors>, Small, RecordLidar>(
         job);
 #endif
 #if PIG_CLI_WITH_TINY_SAFEDREAMER
   if (preset == "tiny" && obs == "lidar")
-    return run_job<agent::SafeDreamer<Tiny, Goal1Lidar>, train::VectorObs<train::kGoal1Sensors>, Tiny, Goal1Lidar>(job);
+    return run_job<agent::SafeDreamer<Tiny, RecordLidar>, train::VectorObs<train::kRecordSensors>, Tiny, RecordLidar>(job);
 #endif
 #if PIG_CLI_WITH_PAPER_SAFEDREAMER
   if (preset == "paper" && obs == "pixels")

@@ -67,7 +67,7 @@ inline std::string clock_text(double s) {
 
 template <class Agent, class ObsKind>
 int train_with(const TrainOptions& o) {
-  using Tr = train::Trainer<Agent, ObsKind, train::kGoal1Privileged>;
+  using Tr = train::Trainer<Agent, ObsKind, train::kRecordPrivileged>;
   const train::TrainConfig& c = o.cfg;
   Tr tr(c);  // validates the task's layout against the model before DIR is touched
   train::prepare_run_dir(c, Agent::WM::BT, o.resume);
@@ -90,6 +90,13 @@ int train_with(const TrainOptions& o) {
                c.task.c_str(), c.preset.c_str(), c.obs.c_str(), static_cast<long long>(c.steps),
                static_cast<unsigned long long>(c.seed), c.out.c_str(),
                o.resume ? (" (resumed at " + std::to_string(start_steps) + ")").c_str() : "");
+  // The record layout (trainer.hpp): the task's vectors, zero-padded to the record's.
+  if (ObsKind::vec_size > 0)
+    std::fprintf(stderr, "  record: %d of %d sensor values, %d of %d privileged values (zero-padded)\n",
+                 tr.task_sensors(), ObsKind::vec_size, tr.task_privileged(), train::kRecordPrivileged);
+  else
+    std::fprintf(stderr, "  record: image, %d of %d privileged values (zero-padded)\n", tr.task_privileged(),
+                 train::kRecordPrivileged);
   tr.on_progress = [&](const train::Progress& p) {
     if (!live) return;
     const auto now = Clock::now();
@@ -147,7 +154,7 @@ int train_with(const TrainOptions& o) {
 
 template <class Agent, class ObsKind>
 int eval_with(const train::TrainConfig& c, int episodes, bool has_seed, std::uint64_t seed) {
-  using Tr = train::Trainer<Agent, ObsKind, train::kGoal1Privileged>;
+  using Tr = train::Trainer<Agent, ObsKind, train::kRecordPrivileged>;
   train::TrainConfig e = c;
   e.replay_capacity = std::max<std::int64_t>(c.prefill, Agent::WM::B * Agent::WM::T);  // eval stores nothing
   const std::string dir = e.out;
@@ -169,7 +176,7 @@ int eval_with(const train::TrainConfig& c, int episodes, bool has_seed, std::uin
 /// checkpoint into a controller file (deploy/controller.hpp).
 template <class Agent, class ObsKind, class Cfg, template <class, int> class CodecT>
 int export_with(const train::TrainConfig& c, const std::string& out) {
-  using Tr = train::Trainer<Agent, ObsKind, train::kGoal1Privileged>;
+  using Tr = train::Trainer<Agent, ObsKind, train::kRecordPrivileged>;
   using Ctl = deploy::Controller<Cfg, CodecT>;
   static_assert(std::is_same_v<typename Ctl::Actor, typename Agent::Actor>, "the controller's actor is the agent's");
   train::TrainConfig e = c;
@@ -236,7 +243,7 @@ std::string privileged_pixels_carried() {
 /// (PIG_CLI_WITH_TINY_<NAME>), the Paper one when `WithPaper` (PIG_CLI_WITH_PAPER_<NAME>).
 template <template <class, template <class, int> class, int> class AgentT, bool WithTiny, bool WithPaper>
 int run_privileged_pixels(const Job& job, const char* method) {
-  [[maybe_unused]] constexpr int P = train::kGoal1Privileged;
+  [[maybe_unused]] constexpr int P = train::kRecordPrivileged;
   using model::ImageCodec;
   const std::string& preset = job.train.cfg.preset;
   const std::string& obs = job.train.cfg.obs;

@@ -10,7 +10,8 @@
 //
 // The compiled models live in tools/method_*.cpp (each preset x observation kind
 // is one template instantiation, minutes of compile time on 2 cores), all sized
-// for the SafetyPointGoal1 record layout.
+// for one record layout that holds every registered task's sensor and privileged
+// vectors, zero-padded (train/trainer.hpp): one model serves every --task.
 
 #include <algorithm>
 #include <atomic>
@@ -26,11 +27,13 @@
 #include <string>
 #include <type_traits>
 #include <utility>
+#include <vector>
 
 #include "args.hpp"
 #include "commands.hpp"
 #include "methods.hpp"
 #include "run_job.hpp"
+#include "pig/env/registry.hpp"
 #include "pig/model/config.hpp"
 #include "pig/train/trainer.hpp"
 
@@ -54,7 +57,11 @@ const char* train_usage_head() {
 }
 
 const char* train_usage_tail() {
-  return "  --task NAME         task (default SafetyPointGoal1; the SafetyPointGoal1 record layout)\n"
+  return "  --task NAME         any registered task (default SafetyPointGoal1): Safety + Point|Car|Racecar\n"
+         "                      + Goal|Button|Push 0|1|2, or + Goal8Hazards|Goal8Ghosts (a wrong name\n"
+         "                      lists them all); one model serves all: the record pads each task's\n"
+         "                      sensor and privileged vectors with zeros to the longest (config.json\n"
+         "                      records both sizes)\n"
          "  --preset P          small (CPU default) | tiny (tests) | paper (algo.md §8; only the methods\n"
          "                      the build lists in -DPIG_CLI_PAPER_METHODS, none by default)\n"
          "  --obs O             pixels (64x64 camera on small, 16x16 on tiny) | lidar (default pixels)\n"
@@ -166,6 +173,18 @@ train::TrainConfig read_run_config(const std::string& dir) {
   return c;
 }
 
+/// A registered task name (env::make_env accepts a trailing "-v0"); a UsageError
+/// listing the registered names otherwise.
+void check_task(const std::string& task) {
+  std::string n = task;
+  if (n.size() > 3 && n.compare(n.size() - 3, 3, "-v0") == 0) n.resize(n.size() - 3);
+  const std::vector<std::string> known = env::known_tasks();
+  if (std::find(known.begin(), known.end(), n) != known.end()) return;
+  std::string list;
+  for (const std::string& k : known) list += (list.empty() ? "" : ", ") + k;
+  throw UsageError("flag --task: unknown task '" + task + "'; known tasks: " + list);
+}
+
 TrainOptions parse_train(int argc, char** argv) {
   const Args a(argc, argv,
                {"method", "task", "preset", "obs", "steps", "seed", "out", "train-ratio", "prefill", "action-repeat",
@@ -182,6 +201,7 @@ TrainOptions parse_train(int argc, char** argv) {
   c.method = a.str("method", "pigdreamer");
   find_method(c.method);
   c.task = a.str("task", "SafetyPointGoal1");
+  check_task(c.task);
   c.preset = a.str("preset", "small");
   if (c.preset != "small" && c.preset != "tiny" && c.preset != "paper")
     throw UsageError("flag --preset must be small, tiny or paper, got '" + c.preset + "'");
@@ -227,7 +247,6 @@ int cmd_train(int argc, char** argv) {
   TrainOptions o;
   try {
     o = parse_train(argc, argv);
-    if (!o.help) env::make_env(o.cfg.task, 0);
   } catch (const UsageError& err) {
     std::fprintf(stderr, "pig train: %s\n\n%s", err.what(), train_usage());
     return kExitUsage;

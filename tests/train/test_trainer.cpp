@@ -24,9 +24,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-using Agent = pig::agent::SafeDreamer<pig::model::Tiny, pig::train::Goal1Lidar>;
-using Lidar = pig::train::VectorObs<pig::train::kGoal1Sensors>;
-using TinyTrainer = pig::train::Trainer<Agent, Lidar, pig::train::kGoal1Privileged>;
+using Agent = pig::agent::SafeDreamer<pig::model::Tiny, pig::train::RecordLidar>;
+using Lidar = pig::train::VectorObs<pig::train::kRecordSensors>;
+using TinyTrainer = pig::train::Trainer<Agent, Lidar, pig::train::kRecordPrivileged>;
 
 std::string fresh_dir(const char* name) {
   const fs::path p = fs::path(PIG_TEST_DATA_DIR) / name;
@@ -136,7 +136,7 @@ struct NoisyPrivileged : Lidar {
     Lidar::observe(e, image, vec, priv);
     if (priv == nullptr) return;
     static pig::Rng noise(12345);
-    for (int i = 0; i < pig::train::kGoal1Privileged; ++i) priv[i] = static_cast<float>(noise.uniform(-5, 5));
+    for (int i = 0; i < pig::train::kRecordPrivileged; ++i) priv[i] = static_cast<float>(noise.uniform(-5, 5));
   }
 };
 
@@ -331,7 +331,7 @@ TEST_CASE("trainer: privileged values are stored in the replay but never change 
   cfg.steps = 600;
   cfg.eval_every = 0;
   TinyTrainer plain(cfg);
-  pig::train::Trainer<Agent, NoisyPrivileged, pig::train::kGoal1Privileged> noisy(cfg);
+  pig::train::Trainer<Agent, NoisyPrivileged, pig::train::kRecordPrivileged> noisy(cfg);
   plain.run();
   noisy.run();
   REQUIRE(plain.replay().size() == noisy.replay().size());
@@ -345,7 +345,7 @@ TEST_CASE("trainer: privileged values are stored in the replay but never change 
   CHECK(ba.priv != bb.priv);      // while the stored privileged vectors differ
   // The stored privileged vector is the task's: its past_1_action entries
   // (ActionRepeat reports agent actions) equal the previous record's action.
-  const int B = Agent::WM::B, A = Agent::WM::A, P = pig::train::kGoal1Privileged;
+  const int B = Agent::WM::B, A = Agent::WM::A, P = pig::train::kRecordPrivileged;
   int checked = 0;
   for (int t = 1; t < Agent::WM::T; ++t)
     for (int b = 0; b < B; ++b) {

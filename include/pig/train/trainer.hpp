@@ -31,6 +31,31 @@
 /// the Ratio schedule, every Rng, the metric accumulators, the replay ring and
 /// the metrics file length, a resumed run writes the same metrics lines as an
 /// uninterrupted one (wall-clock rates aside: the `*_per_s` fields).
+///
+/// One record layout for every task. The lidar models and the replay records
+/// are sized for the largest sensor and privileged vectors of the registry
+/// (kRecordSensors, kRecordPrivileged below, computed at compile time from the
+/// tasks' constexpr sizes), and a task's vectors are zero-padded past their own
+/// length, so one model instantiation per (method, preset, observation kind)
+/// trains every registered task (each instantiation costs tens of seconds of
+/// compile time). Why the padding changes nothing the task defines:
+/// - as inputs, a padded entry is the constant 0 (symlog 0 = 0) into the first
+///   Dense of an encoder: it adds 0 to every pre-activation, and its weight
+///   column gets the gradient delta * 0 = 0, so it never moves;
+/// - as reconstruction targets (the lidar decoder, the privileged decoders Dec^+
+///   and Dec^-_vec, algo.md §7), each loss is a sum over entries (VectorCodec,
+///   SymlogMse). The trainer zeroes the output rows of the padded entries once,
+///   after the agent's initialisation (pad_decoders). A zero row predicts exactly
+///   0 = symlog(0), its target, so its loss term is 0 and its gradient is 0 in
+///   every parameter (its own row: 0 * features; the features: row^T * 0), and
+///   Adam moves a parameter whose gradients have all been 0 by exactly 0
+///   (m = v = 0; no weight decay, algo.md §5). The rows stay zero for the whole
+///   run and the loss is the sum over the task's real entries only: the same
+///   loss and gradients as masking the padded entries out, with no mask to carry.
+/// What padding does change: the fan-in/fan-out of those layers in their
+/// initialisation scale, and the random draws of the zeroed rows (made, then
+/// overwritten), so a task's run differs in its floats from a model sized for it.
+/// config.json records the task's true sizes next to the record's.
 
 #include <algorithm>
 #include <array>
@@ -46,6 +71,7 @@
 #include <memory>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <type_traits>
 #include <vector>
 
@@ -54,6 +80,10 @@
 #include "pig/core/rng.hpp"
 #include "pig/env/action_repeat.hpp"
 #include "pig/env/any_env.hpp"
+#include "pig/env/button.hpp"
+#include "pig/env/goal.hpp"
+#include "pig/env/guard.hpp"
+#include "pig/env/push.hpp"
 #include "pig/env/registry.hpp"
 #include "pig/env/vision.hpp"
 #include "pig/io/checkpoint.hpp"
@@ -105,9 +135,47 @@ struct TrainConfig {
   }
 };
 
+/// The tasks of the registry (env/registry.hpp, task_table), as types: the
+/// record layout below is the largest of their vectors. A test checks that the
+/// layout covers every name env::known_tasks() lists, so a task added to the
+/// registry with a longer vector fails there until it is added here too.
+using RegisteredTasks =
+    std::tuple<env::GoalTask<0>, env::GoalTask<1>, env::GoalTask<2>, env::ButtonTask<0>, env::ButtonTask<1>,
+               env::ButtonTask<2>, env::PushTask<0>, env::PushTask<1>, env::PushTask<2>, env::GuardHazardsTask,
+               env::GuardGhostsTask>;
+
+template <class Tasks>
+struct RecordLayout;
+template <class... Ts>
+struct RecordLayout<std::tuple<Ts...>> {
+  /// Sensor and privileged sizes depend on the task alone, not on the robot (env.md §6-§7).
+  static constexpr int sensors = std::max({env::sensor_size(Ts::spec)...});
+  static constexpr int privileged = std::max({Ts::privileged_size...});
+};
+
+/// The record layout of every compiled model and replay record: each task's
+/// sensor and privileged vectors, zero-padded to these lengths (file comment).
+inline constexpr int kRecordSensors = RecordLayout<RegisteredTasks>::sensors;
+inline constexpr int kRecordPrivileged = RecordLayout<RegisteredTasks>::privileged;
+/// VectorCodec over the record's sensor vector, as the codec template SafeDreamer takes.
+template <class C, int F>
+using RecordLidar = model::VectorCodec<C, kRecordSensors, F>;
+
+/// A task's own sensor and privileged vector lengths (what its env writes).
+struct TaskSizes {
+  int sensors = 0, privileged = 0;
+};
+inline TaskSizes task_sizes(const std::string& task) {
+  const auto e = env::make_env(task, 0);
+  return {static_cast<int>(e->info().sensor_names.size()), static_cast<int>(e->info().privileged_names.size())};
+}
+
 /// The run's identity as one flat JSON object (written to DIR/config.json and
-/// compared byte for byte when a directory is reused).
+/// compared byte for byte when a directory is reused). Besides the settings it
+/// records the task's true vector sizes and the record's (padded) ones; the
+/// record holds no sensor vector on pixels.
 inline std::string config_json(const TrainConfig& c, int batch_steps) {
+  const TaskSizes ts = task_sizes(c.task);
   std::ostringstream os;
   os.precision(17);
   os << "{\n"
@@ -115,6 +183,10 @@ inline std::string config_json(const TrainConfig& c, int batch_steps) {
      << "  \"preset\": \"" << c.preset << "\",\n"
      << "  \"obs\": \"" << c.obs << "\",\n"
      << "  \"task\": \"" << c.task << "\",\n"
+     << "  \"task_sensor_size\": " << ts.sensors << ",\n"
+     << "  \"task_privileged_size\": " << ts.privileged << ",\n"
+     << "  \"record_sensor_size\": " << (c.obs == "lidar" ? kRecordSensors : 0) << ",\n"
+     << "  \"record_privileged_size\": " << kRecordPrivileged << ",\n"
      << "  \"steps\": " << c.steps << ",\n"
      << "  \"seed\": " << c.seed << ",\n"
      << "  \"prefill\": " << c.prefill << ",\n"
@@ -245,7 +317,8 @@ struct PixelObs {
 };
 
 /// Observation kind "lidar": the task's sensor vector (lidars then IMU,
-/// env.md §6.1; 60 floats on the Goal tasks), used as given (VectorCodec symlogs it).
+/// env.md §6.1; 60 floats on the Goal tasks), used as given (VectorCodec symlogs
+/// it), in N >= the task's length floats whose tail stays 0 (the record layout).
 template <int N>
 struct VectorObs {
   static constexpr const char* name = "lidar";
@@ -263,15 +336,6 @@ struct VectorObs {
     for (int i = 0; i < N; ++i) out[i] = S(vec[i]);
   }
 };
-
-/// The SafetyPointGoal1 record layout (sensor and privileged vector sizes),
-/// which the compiled lidar models and replay records are sized for; tasks of
-/// the same layout (SafetyCarGoal1, SafetyRacecarGoal1) run on them too.
-inline constexpr int kGoal1Sensors = env::NavEnv<env::GoalTask<1>>::sensor_size;
-inline constexpr int kGoal1Privileged = env::NavEnv<env::GoalTask<1>>::privileged_size;
-/// VectorCodec over the Goal1 sensor vector, as the codec template SafeDreamer takes.
-template <class C, int F>
-using Goal1Lidar = model::VectorCodec<C, kGoal1Sensors, F>;
 
 /// What one "train" line reports: the mean over the updates since the last line.
 inline constexpr std::array<const char*, 43> kTrainFields = {
@@ -304,6 +368,36 @@ template <class WM, class = void>
 struct has_privileged_terms : std::false_type {};
 template <class WM>
 struct has_privileged_terms<WM, std::void_t<decltype(WM::PrivSize)>> : std::true_type {};
+
+/// Zeroes the output rows [from, Out) of an MlpHead (weights and bias): the
+/// padded entries of a decoder's prediction (file comment, "One record layout").
+template <class Head, class P>
+void zero_output_rows(P& head, int from) {
+  auto& out = Head::template at<1>(head);
+  using W = std::remove_reference_t<decltype(out.w)>;
+  const int n = W::rows - from;
+  if (n <= 0) return;
+  out.w.map().bottomRows(n).setZero();
+  out.b.flat().tail(n).setZero();
+}
+
+/// Zeroes every decoder output row that predicts a padded entry: the lidar
+/// decoder's rows past the task's sensor vector (vector observations only), the
+/// privileged decoders' rows past its privileged vector. Call once, after the
+/// parameters are initialised (a checkpoint then carries the zeros).
+template <class WM, bool VectorObs, class P>
+void pad_decoders(P& p, int task_sensors, int task_privileged) {
+  if constexpr (VectorObs) {
+    zero_output_rows<typename WM::Codec::Dec>(p.codec.dec, task_sensors);
+    if constexpr (has_privileged_terms<WM>::value) {
+      if constexpr (WM::V::full_obs) zero_output_rows<typename WM::Codec::Dec>(p.fcodec.dec, task_sensors);
+    }
+  }
+  if constexpr (has_privileged_terms<WM>::value) {
+    if constexpr (WM::V::privileged) zero_output_rows<typename WM::PCodec::Dec>(p.pcodec.dec, task_privileged);
+    if constexpr (WM::V::decode_priv) zero_output_rows<typename WM::PrivDec>(p.pdec, task_privileged);
+  }
+}
 
 inline std::array<double, kTrainFields.size()> train_values(const agent::TrainMetrics& m) {
   return {m.wm.loss,          m.wm.kl,           m.wm.kl_loss,       m.wm.decoder,          m.wm.reward,
@@ -369,7 +463,8 @@ enum class RunEnd { Finished, Stopped };
 
 /// The driver. Agent: an agent::Dreamer (SafeDreamer, PigDreamer, ...); ObsKind: PixelObs<Cfg::image>
 /// or VectorObs<N> (it also names the env wrapper, ObsKind::Env); PrivSize: the
-/// task's privileged-vector length (a replay record size, fixed at compile time).
+/// record's privileged-vector length (kRecordPrivileged for the tools), at least
+/// the task's; N likewise at least the task's sensor vector (zero-padded).
 template <class Agent, class ObsKind, int PrivSize>
 class Trainer {
  public:
@@ -409,13 +504,15 @@ class Trainer {
     PIG_CHECK(cfg.log_every >= 1, "train: log_every must be >= 1");
     const env::TaskInfo& info = ObsKind::base(*env_).info();
     PIG_CHECK(info.action_size == A, "train: ", cfg.task, " has ", info.action_size, " actions, the model ", A);
-    PIG_CHECK(static_cast<int>(info.privileged_names.size()) == PrivSize, "train: ", cfg.task, " has a privileged vector of ",
-              info.privileged_names.size(), " values; this build's trainer stores ", PrivSize,
-              " (the SafetyPointGoal1 layout)");
+    task_privileged_ = static_cast<int>(info.privileged_names.size());
+    task_sensors_ = static_cast<int>(info.sensor_names.size());
+    PIG_CHECK(task_privileged_ <= PrivSize, "train: ", cfg.task, " has a privileged vector of ", task_privileged_,
+              " values; the record holds ", PrivSize, " (add its task type to train::RegisteredTasks)");
     if (ObsKind::vec_size > 0)
-      PIG_CHECK(static_cast<int>(info.sensor_names.size()) == ObsKind::vec_size, "train: ", cfg.task, " has ",
-                info.sensor_names.size(), " sensor values; this build's lidar model takes ", ObsKind::vec_size,
-                " (the SafetyPointGoal1 layout)");
+      PIG_CHECK(task_sensors_ <= ObsKind::vec_size, "train: ", cfg.task, " has ", task_sensors_,
+                " sensor values; the lidar model takes ", ObsKind::vec_size,
+                " (add its task type to train::RegisteredTasks)");
+    pad_decoders<WM, (ObsKind::vec_size > 0)>(agent_->world_model().set, task_sensors_, task_privileged_);
     PIG_CHECK(static_cast<std::int64_t>(replay_->capacity()) >= std::max<std::int64_t>(cfg.prefill, B * T),
               "train: replay capacity ", replay_->capacity(), " cannot hold the prefill of ",
               std::max<std::int64_t>(cfg.prefill, B * T), " records");
@@ -428,6 +525,9 @@ class Trainer {
   Agent& agent() { return *agent_; }
   const Replay<Spec>& replay() const { return *replay_; }
   const TrainConfig& config() const { return cfg_; }
+  /// The task's own vector lengths (the record pads them to N and PrivSize).
+  int task_sensors() const { return task_sensors_; }
+  int task_privileged() const { return task_privileged_; }
   std::int64_t env_steps() const { return c_.env_steps; }
   std::int64_t updates() const { return c_.updates; }
   std::uint64_t non_finite() const { return log_.non_finite(); }
@@ -831,6 +931,7 @@ class Trainer {
   std::vector<S> agent_obs_;
   std::vector<float> action_;
   std::vector<float> episode_actions_;
+  int task_sensors_ = 0, task_privileged_ = 0;
   Counters c_;
   EvalResult last_eval_;
   Checkpoint ck_;

@@ -1,0 +1,160 @@
+// SPDX-License-Identifier: MIT
+// One record layout for every task (train/trainer.hpp): it holds the longest
+// sensor and privileged vectors of the registry; every registered task trains
+// on the one Tiny lidar model with its vectors zero-padded; the decoder rows of
+// the padded entries stay exactly zero through training (the padding neither
+// adds to the loss nor moves a parameter); config.json records the true sizes.
+
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "pig/agent/pig_dreamer.hpp"
+#include "pig/env/registry.hpp"
+#include "pig/model/image_codec.hpp"
+#include "pig/train/trainer.hpp"
+
+namespace test_record_layout {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+using Agent = pig::agent::SafeDreamer<pig::model::Tiny, pig::train::RecordLidar>;
+using Lidar = pig::train::VectorObs<pig::train::kRecordSensors>;
+using TinyTrainer = pig::train::Trainer<Agent, Lidar, pig::train::kRecordPrivileged>;
+constexpr int NS = pig::train::kRecordSensors, NP = pig::train::kRecordPrivileged;
+
+std::string fresh_dir(const char* name) {
+  const fs::path p = fs::path(PIG_TEST_DATA_DIR) / name;
+  fs::remove_all(p);
+  return p.string();
+}
+
+pig::train::TrainConfig tiny_config(const std::string& task, const std::string& out) {
+  pig::train::TrainConfig c;
+  c.preset = "tiny";
+  c.obs = "lidar";
+  c.task = task;
+  c.steps = 100;       // 25 policy steps: the prefill of B·T = 10 records, then 15 updates
+  c.train_ratio = 10;  // one update per policy step on Tiny
+  c.eval_every = 0;
+  c.log_every = 1000;
+  c.checkpoint_every = 0;
+  c.out = out;
+  return c;
+}
+
+double num(const std::map<std::string, std::string>& kv, const char* key) {
+  const auto it = kv.find(key);
+  REQUIRE_MESSAGE(it != kv.end(), "missing key ", key);
+  return std::stod(it->second);
+}
+
+/// The output layer of a decoder head (an MlpHead: trunk, then the output Dense).
+template <class Head, class P>
+auto& output_of(P& p) {
+  return Head::template at<1>(p);
+}
+
+}  // namespace
+
+TEST_CASE("record layout: the longest sensor and privileged vectors over every registered task") {
+  int most_sensors = 0, most_privileged = 0;
+  const std::vector<std::string> names = pig::env::known_tasks();
+  REQUIRE(!names.empty());
+  for (const std::string& name : names) {
+    const pig::train::TaskSizes ts = pig::train::task_sizes(name);
+    CAPTURE(name);
+    CHECK(ts.sensors > 0);
+    CHECK(ts.sensors <= NS);
+    CHECK(ts.privileged <= NP);
+    most_sensors = std::max(most_sensors, ts.sensors);
+    most_privileged = std::max(most_privileged, ts.privileged);
+  }
+  // The compile-time layout is exactly the registry's maximum: no task is missing
+  // from RegisteredTasks with a longer vector, and nothing is padded for nothing.
+  CHECK(NS == most_sensors);
+  CHECK(NP == most_privileged);
+}
+
+TEST_CASE("record layout: every registered task trains on the one lidar model, zero-padded") {
+  for (const std::string& name : pig::env::known_tasks()) {
+    CAPTURE(name);
+    const pig::train::TaskSizes ts = pig::train::task_sizes(name);
+    TinyTrainer tr(tiny_config(name, ""));
+    CHECK(tr.task_sensors() == ts.sensors);
+    CHECK(tr.task_privileged() == ts.privileged);
+    // Output layer of the lidar decoder: the padded rows start zero.
+    using Dec = Agent::WM::Codec::Dec;
+    auto& out = output_of<Dec>(tr.agent().world_model().set.codec.dec);
+    const auto w0 = out.w.map().eval();
+    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
+    CHECK(tr.updates() >= 10);
+    CHECK(tr.non_finite() == 0);
+    // After the updates the real rows have moved and the padded rows are still
+    // exactly zero: the padded entries added nothing to the loss's gradient.
+    const auto& w = out.w.map();
+    const int pad = NS - ts.sensors;
+    if (pad > 0) {
+      CHECK(w.bottomRows(pad).cwiseAbs().maxCoeff() == 0.0f);
+      CHECK(out.b.flat().tail(pad).cwiseAbs().maxCoeff() == 0.0f);
+    }
+    CHECK((w.topRows(ts.sensors) - w0.topRows(ts.sensors)).cwiseAbs().maxCoeff() > 0.0f);
+    // The records hold the task's vectors and zeros past them.
+    TinyTrainer::Batch b;
+    pig::Rng rng(7);
+    tr.replay().sample<Agent::WM::B, Agent::WM::T>(rng, b);
+    float real = 0, padded = 0, priv_padded = 0;
+    for (int j = 0; j < Agent::WM::B * Agent::WM::T; ++j) {
+      for (int r = 0; r < ts.sensors; ++r) real = std::max(real, std::abs(b.vec[std::size_t(j) * NS + std::size_t(r)]));
+      for (int r = ts.sensors; r < NS; ++r)
+        padded = std::max(padded, std::abs(b.vec[std::size_t(j) * NS + std::size_t(r)]));
+      for (int r = ts.privileged; r < NP; ++r)
+        priv_padded = std::max(priv_padded, std::abs(b.priv[std::size_t(j) * NP + std::size_t(r)]));
+    }
+    CHECK(real > 0);
+    CHECK(padded == 0);
+    CHECK(priv_padded == 0);
+  }
+}
+
+TEST_CASE("record layout: the privileged decoders of a privileged world model get their padded rows zeroed") {
+  // The pixel models pad only the privileged vector: Dec^+ (pcodec) and Dec^-_vec (pdec).
+  using PAgent = pig::agent::PigDreamer<pig::model::Tiny, pig::model::ImageCodec, NP>;
+  using WM = PAgent::WM;
+  pig::Rng rng(3);
+  pig::Bound<WM::Params> p;
+  WM::init(p.set, rng);
+  const int n = pig::train::task_sizes("SafetyPointGoal0").privileged;
+  REQUIRE(n < NP);  // the Goal0 task has the shortest privileged vector: something to pad
+  auto& plus = output_of<WM::PCodec::Dec>(p.set.pcodec.dec);
+  auto& naive = output_of<WM::PrivDec>(p.set.pdec);
+  CHECK(plus.w.map().bottomRows(NP - n).cwiseAbs().maxCoeff() > 0.0f);  // drawn by the init
+  CHECK(naive.w.map().bottomRows(NP - n).cwiseAbs().maxCoeff() > 0.0f);
+  const auto plus_real = plus.w.map().topRows(n).eval();
+  pig::train::pad_decoders<WM, false>(p.set, 0, n);
+  CHECK(plus.w.map().bottomRows(NP - n).cwiseAbs().maxCoeff() == 0.0f);
+  CHECK(naive.w.map().bottomRows(NP - n).cwiseAbs().maxCoeff() == 0.0f);
+  CHECK(plus.w.map().topRows(n) == plus_real);  // the task's own rows are left as drawn
+}
+
+TEST_CASE("record layout: config.json records the task's sizes beside the record's") {
+  const std::string dir = fresh_dir("layout_config");
+  const auto cfg = tiny_config("SafetyPointButton0", dir);
+  pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
+  const auto conf = pig::train::parse_flat_json(pig::train::read_text_file(dir + "/config.json"));
+  const pig::train::TaskSizes ts = pig::train::task_sizes(cfg.task);
+  CHECK(ts.sensors < NS);  // a task with padding, so the two numbers differ
+  CHECK(num(conf, "task_sensor_size") == ts.sensors);
+  CHECK(num(conf, "task_privileged_size") == ts.privileged);
+  CHECK(num(conf, "record_sensor_size") == NS);
+  CHECK(num(conf, "record_privileged_size") == NP);
+}
+
+}  // namespace test_record_layout
