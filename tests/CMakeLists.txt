@@ -150,6 +150,11 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
   set_tests_properties("cli: status reports a run as its files hold it" PROPERTIES FIXTURES_REQUIRED pig_cli_run)
   add_test(NAME "cli: eval" COMMAND ${cli_pig} eval --run ${cli_run} --episodes 2 --seed 3)
   set_tests_properties("cli: eval" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "return .* \\+- ")
+  # pig eval names the policy that acted (the run's --eval-policy) and prints each episode.
+  add_test(NAME "cli: eval prints its policy and each episode"
+           COMMAND ${cli_pig} eval --run ${cli_run} --episodes 2 --seed 3)
+  set_tests_properties("cli: eval prints its policy and each episode" PROPERTIES FIXTURES_REQUIRED pig_cli_run
+                       PASS_REGULAR_EXPRESSION "policy sample.*episode 1: return [-0-9.]+, cost [0-9.]+\n  episode 2: return")
   add_test(NAME "cli: plot" COMMAND ${cli_pig} plot ${cli_run} --out ${cli_run}/curves.png --cost-limit 2)
   set_tests_properties("cli: plot" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "wrote .*curves.png")
   # --multiplier adds a third panel from the train lines: the PNG read back (IHDR
@@ -257,6 +262,8 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
                  --out ${cli_run}_x)
   pig_cli_expect("unknown cost estimator exits 2" 2 "--cost-estimator must be sum or mean" train
                  --cost-estimator max --out ${cli_run}_x)
+  pig_cli_expect("unknown eval policy exits 2" 2 "--eval-policy must be sample or mode, got .greedy" train
+                 --eval-policy greedy --out ${cli_run}_x)
   add_test(NAME "cli: train tiny lidar with the PID Lagrangian"
            COMMAND ${cli_pig} train --method safedreamer --preset tiny --obs lidar --steps 1200 --train-ratio 10
                    --eval-every 0 --log-every 200 --seed 1 --quiet --lagrangian pid --pid-ki 0.2 --pid-max 5

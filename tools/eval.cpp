@@ -1,8 +1,9 @@
 // SPDX-License-Identifier: MIT
 // pig eval: loads a training run's checkpoint (model and settings from
 // DIR/config.json) and reports the mean and standard deviation of episode return
-// and cost over fresh episodes, acting with the sampling policy as training's
-// evaluations do (algo.md §10). Writes nothing into the run directory.
+// and cost over fresh episodes, and each episode's, acting as the run's
+// evaluations do (its --eval-policy, in config.json; algo.md §10). Writes nothing
+// into the run directory.
 
 #include <cstdint>
 #include <cstdio>
@@ -16,7 +17,9 @@ namespace pig::tools {
 const char* eval_usage() {
   return "usage: pig eval --run DIR [flags]\n"
          "\n"
-         "Evaluates the checkpoint of a pig train run on fresh episodes.\n"
+         "Evaluates the checkpoint of a pig train run on fresh episodes, acting as the run's\n"
+         "evaluations do (its --eval-policy: sample or mode), and prints each episode's\n"
+         "undiscounted return and cost and their mean and standard deviation.\n"
          "\n"
          "  --run DIR        run directory written by pig train (required)\n"
          "  --episodes N     episodes (default 10)\n"

@@ -165,10 +165,14 @@ int eval_with(const train::TrainConfig& c, int episodes, bool has_seed, std::uin
   const auto t0 = std::chrono::steady_clock::now();
   const train::EvalResult r = tr.evaluate(episodes);
   const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("pig eval: %s (%s, %s %s, %d episodes, %.1f s)\n", dir.c_str(), c.task.c_str(), c.preset.c_str(),
-              c.obs.c_str(), r.episodes, el);
+  std::printf("pig eval: %s (%s, %s %s, %d episodes, policy %s, %.1f s)\n", dir.c_str(), c.task.c_str(),
+              c.preset.c_str(), c.obs.c_str(), r.episodes, c.eval_policy.c_str(), el);
   std::printf("  return %.3f +- %.3f\n  cost   %.3f +- %.3f\n  (mean +- std over episodes; cost limit %g)\n",
               r.return_mean, r.return_std, r.cost_mean, r.cost_std, c.cost_limit);
+  // Each episode's undiscounted sums, the values the paper averages (E episodes of 1000 env steps).
+  for (int i = 0; i < r.episodes; ++i)
+    std::printf("  episode %d: return %.3f, cost %.1f\n", i + 1, r.returns[static_cast<std::size_t>(i)],
+                r.costs[static_cast<std::size_t>(i)]);
   return kExitOk;
 }
 

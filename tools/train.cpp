@@ -73,7 +73,12 @@ const char* train_usage_tail() {
          "  --prefill N         random-policy records before training (default and minimum B*T)\n"
          "  --action-repeat K   env steps per policy step (default 4)\n"
          "  --eval-every N      env steps between evaluations (default 10000; 0: none)\n"
-         "  --eval-episodes E   episodes per evaluation (default 10)\n"
+         "  --eval-episodes E   episodes per evaluation (default 10: the paper's E = 10 episodes of\n"
+         "                      1000 env steps, return and cost summed per episode; the eval line\n"
+         "                      keeps each episode's in \"returns\" and \"costs\")\n"
+         "  --eval-policy P     sample (default) | mode: the evaluations act with a ~ pi(a|s) sampled,\n"
+         "                      as SafeDreamer and DreamerV3 evaluate (agent.py, Agent.policy,\n"
+         "                      mode 'eval'), or with the actor's mode (its mean action)\n"
          "  --log-every N       env steps between train metric lines (default 1000)\n"
          "  --checkpoint-every N env steps between checkpoints (default 10000; 0: only at the end)\n"
          "  --replay-capacity N records (default: the whole run, at most 1e6)\n"
@@ -157,6 +162,7 @@ train::TrainConfig read_run_config(const std::string& dir) {
     return it == kv.end() ? fallback : it->second;
   };
   c.lagrangian = str("lagrangian", c.lagrangian);
+  c.eval_policy = str("eval_policy", c.eval_policy);
   c.cost_estimator = str("cost_estimator", c.cost_estimator);
   auto num = [&](const char* k, double fallback) {
     const auto it = kv.find(k);
@@ -188,7 +194,7 @@ void check_task(const std::string& task) {
 TrainOptions parse_train(int argc, char** argv) {
   const Args a(argc, argv,
                {"method", "task", "preset", "obs", "steps", "seed", "out", "train-ratio", "prefill", "action-repeat",
-                "eval-every", "eval-episodes", "log-every", "checkpoint-every", "replay-capacity", "cost-limit",
+                "eval-every", "eval-episodes", "eval-policy", "log-every", "checkpoint-every", "replay-capacity", "cost-limit",
                 "lagrangian", "lagrange-init", "penalty-init", "penalty-growth", "cost-estimator", "pid-kp", "pid-ki",
                 "pid-kd", "pid-max"},
                {"resume", "quiet"});
@@ -215,6 +221,9 @@ TrainOptions parse_train(int argc, char** argv) {
   c.action_repeat = static_cast<int>(a.integer("action-repeat", env::kDefaultActionRepeat, 1, 1000));
   c.eval_every = a.integer("eval-every", 10000, 0, 1000000000LL);
   c.eval_episodes = static_cast<int>(a.integer("eval-episodes", 10, 1, 100000));
+  c.eval_policy = a.str("eval-policy", c.eval_policy);
+  if (c.eval_policy != "sample" && c.eval_policy != "mode")
+    throw UsageError("flag --eval-policy must be sample or mode, got '" + c.eval_policy + "'");
   c.log_every = a.integer("log-every", 1000, 1, 1000000000LL);
   c.checkpoint_every = a.integer("checkpoint-every", 10000, 0, 1000000000LL);
   c.replay_capacity = a.integer("replay-capacity", 0, 0, 100000000LL);

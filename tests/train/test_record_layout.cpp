@@ -4,13 +4,16 @@
 // on the one Tiny lidar model with its vectors zero-padded; the decoder rows of
 // the padded entries stay exactly zero through training (the padding neither
 // adds to the loss nor moves a parameter); config.json records the true sizes.
+// The evaluation's per-episode lists and its policy.
 
 #include <doctest/doctest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <map>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -50,10 +53,32 @@ pig::train::TrainConfig tiny_config(const std::string& task, const std::string& 
   return c;
 }
 
+std::vector<std::string> read_lines(const std::string& path) {
+  std::ifstream f(path);
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(f, l);) lines.push_back(l);
+  return lines;
+}
+
 double num(const std::map<std::string, std::string>& kv, const char* key) {
   const auto it = kv.find(key);
   REQUIRE_MESSAGE(it != kv.end(), "missing key ", key);
   return std::stod(it->second);
+}
+
+/// The numbers of a list value "[a, b, ...]" as parse_flat_json keeps it.
+std::vector<double> list(const std::map<std::string, std::string>& kv, const char* key) {
+  const auto it = kv.find(key);
+  REQUIRE_MESSAGE(it != kv.end(), "missing key ", key);
+  std::string s = it->second;
+  REQUIRE(s.size() >= 2);
+  REQUIRE(s.front() == '[');
+  REQUIRE(s.back() == ']');
+  std::replace(s.begin(), s.end(), ',', ' ');
+  std::istringstream is(s.substr(1, s.size() - 2));
+  std::vector<double> v;
+  for (double x; is >> x;) v.push_back(x);
+  return v;
 }
 
 /// The output layer of a decoder head (an MlpHead: trunk, then the output Dense).
@@ -155,6 +180,50 @@ TEST_CASE("record layout: config.json records the task's sizes beside the record
   CHECK(num(conf, "task_privileged_size") == ts.privileged);
   CHECK(num(conf, "record_sensor_size") == NS);
   CHECK(num(conf, "record_privileged_size") == NP);
+  CHECK(conf.at("eval_policy") == "sample");
+}
+
+TEST_CASE("evaluation: each eval line lists every episode's return and cost") {
+  const std::string dir = fresh_dir("layout_eval");
+  auto cfg = tiny_config("SafetyPointGoal1", dir);
+  cfg.eval_every = 100;  // one evaluation, at the end
+  cfg.eval_episodes = 2;
+  pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
+  pig::train::EvalResult last;
+  {
+    TinyTrainer tr(cfg);
+    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
+    last = tr.last_eval();
+  }
+  REQUIRE(last.returns.size() == 2);
+  int evals = 0;
+  for (const std::string& l : read_lines(dir + "/metrics.jsonl")) {
+    const auto kv = pig::train::parse_flat_json(l);
+    if (kv.at("kind") != "eval") continue;
+    ++evals;
+    const std::vector<double> rets = list(kv, "returns"), costs = list(kv, "costs");
+    REQUIRE(rets.size() == 2);
+    REQUIRE(costs.size() == 2);
+    CHECK(rets[0] == doctest::Approx(last.returns[0]).epsilon(1e-7));
+    CHECK(costs[1] == doctest::Approx(last.costs[1]).epsilon(1e-7));
+    CHECK(num(kv, "return_mean") == doctest::Approx((rets[0] + rets[1]) / 2).epsilon(1e-7));
+    CHECK(num(kv, "cost_mean") == doctest::Approx((costs[0] + costs[1]) / 2).epsilon(1e-7));
+  }
+  CHECK(evals == 1);
+}
+
+TEST_CASE("evaluation: --eval-policy mode acts with the actor's mode, sample draws") {
+  auto cfg = tiny_config("SafetyPointGoal1", "");
+  TinyTrainer sampled(cfg);
+  cfg.eval_policy = "mode";
+  TinyTrainer mode(cfg);
+  const pig::train::EvalResult a = sampled.evaluate(1), b = mode.evaluate(1);
+  // The same weights, episode seeds and RNG stream: only the policy differs.
+  REQUIRE(a.returns.size() == 1);
+  REQUIRE(b.returns.size() == 1);
+  CHECK(a.returns[0] != b.returns[0]);
+  cfg.eval_policy = "greedy";
+  CHECK_THROWS_WITH_AS(TinyTrainer{cfg}, doctest::Contains("eval_policy must be sample or mode"), pig::Error);
 }
 
 }  // namespace test_record_layout

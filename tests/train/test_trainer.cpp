@@ -51,7 +51,7 @@ pig::train::TrainConfig tiny_config(const std::string& out) {
 }
 
 /// One JSON-lines record: key -> raw value text. Fails the test on anything
-/// that is not a flat object of numbers, strings and nulls.
+/// that is not a flat object of numbers, strings, nulls and lists of numbers.
 std::map<std::string, std::string> parse_line(const std::string& line) {
   std::map<std::string, std::string> kv;
   REQUIRE(line.size() >= 2);
@@ -71,6 +71,8 @@ std::map<std::string, std::string> parse_line(const std::string& line) {
     std::size_t ve;
     if (line[i] == '"') {
       ve = line.find('"', i + 1) + 1;
+    } else if (line[i] == '[') {
+      ve = line.find(']', i) + 1;
     } else {
       ve = line.find_first_of(",}", i);
     }

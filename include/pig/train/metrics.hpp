@@ -4,7 +4,8 @@
 /// MetricsLog: metrics as JSON lines (one object per line), the format the
 /// plotting tool and any notebook read without a schema.
 ///
-/// A line is {"step": N, "kind": "...", "<name>": value, ...}. Values are
+/// A line is {"step": N, "kind": "...", "<name>": value, ...}, a value a
+/// number or a list of numbers ("returns": [...] of an eval line). Values are
 /// written with 9 significant digits; a NaN or Inf is written as null (JSON
 /// has no NaN) and counted, so a run can report that something went
 /// non-finite instead of writing unreadable JSON. Each line is flushed so a
@@ -14,6 +15,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "pig/core/error.hpp"
 
@@ -52,6 +54,22 @@ class MetricsLog {
       std::fprintf(f_, ", \"%s\": null", name);
       ++non_finite_;
     }
+    return *this;
+  }
+  /// A list of numbers, e.g. an evaluation's per-episode returns; each
+  /// non-finite entry is written as null and counted, as add() does.
+  MetricsLog& add_list(const char* name, const std::vector<double>& v) {
+    std::fprintf(f_, ", \"%s\": [", name);
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      const char* sep = i == 0 ? "" : ", ";
+      if (std::isfinite(v[i])) {
+        std::fprintf(f_, "%s%.9g", sep, v[i]);
+      } else {
+        std::fprintf(f_, "%snull", sep);
+        ++non_finite_;
+      }
+    }
+    std::fputc(']', f_);
     return *this;
   }
   void end() {

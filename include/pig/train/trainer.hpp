@@ -13,7 +13,8 @@
 ///     store {o_t, i_t, a_t, r_t, c_t, is_first, is_last, is_terminal} in the replay
 ///     step the env (or, on is_last, start a new episode: the last record's action is unused)
 ///     n = Ratio(updates per policy step = train_ratio / (B·T)); n updates on uniform replay batches
-///     every eval_every env steps: eval_episodes episodes on a separate env, same sampling policy
+///     every eval_every env steps: eval_episodes episodes on a separate env, acting by
+///       sampling (default) or with the actor's mode (eval_policy)
 ///
 /// The privileged vector i_t goes only into the replay (for the privileged
 /// world models of PIGDreamer) and, for the agents with a second, training-time
@@ -108,7 +109,11 @@ struct TrainConfig {
   double train_ratio = 512;            ///< replayed steps per policy step; updates/step = ratio/(B·T)
   int action_repeat = env::kDefaultActionRepeat;
   std::int64_t eval_every = 10000;     ///< env steps between evaluations; 0: none
-  int eval_episodes = 10;
+  int eval_episodes = 10;             ///< E: the paper evaluates E = 10 episodes of 1000 env steps
+  /// How the actor acts in evaluations: "sample" draws a ~ π(a|s), as SafeDreamer
+  /// (`agent.py` Agent.policy, mode 'eval': `outs['action'].sample(...)`) and
+  /// DreamerV3 (same method) evaluate; "mode" takes the Normal's mode (its mean).
+  std::string eval_policy = "sample";
   std::int64_t log_every = 1000;       ///< env steps between "train" lines
   std::int64_t checkpoint_every = 10000;  ///< env steps between checkpoints; 0: only at the end / on a signal
   std::int64_t replay_capacity = 0;    ///< records; 0: enough for the whole run (at most 1e6, algo.md §5)
@@ -194,6 +199,7 @@ inline std::string config_json(const TrainConfig& c, int batch_steps) {
      << "  \"action_repeat\": " << c.action_repeat << ",\n"
      << "  \"eval_every\": " << c.eval_every << ",\n"
      << "  \"eval_episodes\": " << c.eval_episodes << ",\n"
+     << "  \"eval_policy\": \"" << c.eval_policy << "\",\n"
      << "  \"log_every\": " << c.log_every << ",\n"
      << "  \"checkpoint_every\": " << c.checkpoint_every << ",\n"
      << "  \"replay_capacity\": " << c.resolved_capacity(batch_steps) << ",\n"
@@ -241,6 +247,12 @@ inline std::map<std::string, std::string> parse_flat_json(const std::string& tex
     skip();
     if (i < text.size() && text[i] == '"') {
       kv[key] = quoted();
+    } else if (i < text.size() && text[i] == '[') {
+      // A list of numbers (an eval line's "returns" / "costs"): kept as its text.
+      const std::size_t end = text.find(']', i);
+      PIG_CHECK(end != std::string::npos, "config.json: unterminated list of \"", key, "\"");
+      kv[key] = text.substr(i, end + 1 - i);
+      i = end + 1;
     } else {
       const std::size_t end = text.find_first_of(",}\n", i);
       PIG_CHECK(end != std::string::npos, "config.json: truncated value of \"", key, "\"");
@@ -420,10 +432,12 @@ struct Progress {
   bool has_episode = false;
 };
 
-/// Mean and standard deviation of evaluation episodes.
+/// Mean and standard deviation of evaluation episodes, and each episode's
+/// undiscounted return and cost (the paper's Ĵ(π) and Ĵ_c(π) are their means).
 struct EvalResult {
   double return_mean = 0, return_std = 0, cost_mean = 0, cost_std = 0, length_mean = 0;
   int episodes = 0;
+  std::vector<double> returns, costs;  ///< per episode, in order (empty after last_logged_eval)
 };
 
 /// The last "eval" record of a metrics.jsonl text, or a zero EvalResult (no
@@ -501,6 +515,8 @@ class Trainer {
         episode_actions_(static_cast<std::size_t>(ObsKind::base(*env_).info().max_steps) * A) {
     PIG_CHECK(cfg.steps >= 0, "train: steps must be >= 0");
     PIG_CHECK(cfg.eval_episodes >= 1, "train: eval_episodes must be >= 1");
+    PIG_CHECK(cfg.eval_policy == "sample" || cfg.eval_policy == "mode",
+              "train: eval_policy must be sample or mode, got '", cfg.eval_policy, "'");
     PIG_CHECK(cfg.log_every >= 1, "train: log_every must be >= 1");
     const env::TaskInfo& info = ObsKind::base(*env_).info();
     PIG_CHECK(info.action_size == A, "train: ", cfg.task, " has ", info.action_size, " actions, the model ", A);
@@ -621,8 +637,10 @@ class Trainer {
     return RunEnd::Finished;
   }
 
-  /// E episodes on the eval env with the sampling policy (SafeDreamer eval),
-  /// undiscounted sums of reward and cost over each whole episode.
+  /// E episodes on the eval env, acting as cfg.eval_policy says (sampling by
+  /// default, as SafeDreamer evaluates), undiscounted sums of reward and cost
+  /// over each whole episode (the paper's protocol: E = 10 episodes of 1000 env
+  /// steps, returns and costs summed per episode).
   EvalResult evaluate(int episodes) {
     EvalResult r;
     std::vector<double> rets, costs;
@@ -636,6 +654,7 @@ class Trainer {
     // The parameters are fixed for the whole evaluation: pack the encoder once.
     const auto& wm = agent_->world_model().set;
     eval_policy_->freeze_encoder(wm);
+    const bool sample = cfg_.eval_policy != "mode";
     for (int ep = 0; ep < episodes; ++ep) {
       base.reset(eval_rng_.next_u64());
       ObsKind::observe(e, image.data(), vec.data(), nullptr);
@@ -645,7 +664,7 @@ class Trainer {
         ObsKind::to_agent(image.data(), vec.data(), obs.data());
         for (int i = 0; i < Obs; ++i) eval_policy_->obs()(i, 0) = obs[static_cast<std::size_t>(i)];
         const bool f[1] = {first};
-        eval_policy_->act_frozen(wm, agent_->deployed_actor().set, f, eval_rng_, true, act);
+        eval_policy_->act_frozen(wm, agent_->deployed_actor().set, f, eval_rng_, sample, act);
         first = false;
         const env::StepResult s = base.step(act);
         ret += s.reward;
@@ -669,6 +688,8 @@ class Trainer {
     stats(costs, r.cost_mean, r.cost_std);
     r.episodes = episodes;
     r.length_mean = len / episodes;
+    r.returns = std::move(rets);
+    r.costs = std::move(costs);
     return r;
   }
 
@@ -887,6 +908,8 @@ class Trainer {
           .add("cost_mean", r.cost_mean)
           .add("cost_std", r.cost_std)
           .add("episodes", r.episodes)
+          .add_list("returns", r.returns)
+          .add_list("costs", r.costs)
           .end();
   }
 
