@@ -155,6 +155,14 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
            COMMAND ${cli_pig} eval --run ${cli_run} --episodes 2 --seed 3)
   set_tests_properties("cli: eval prints its policy and each episode" PROPERTIES FIXTURES_REQUIRED pig_cli_run
                        PASS_REGULAR_EXPRESSION "policy sample.*episode 1: return [-0-9.]+, cost [0-9.]+\n  episode 2: return")
+  # The train lines carry the estimate the cost limit bounds (j_c) beside the last
+  # training episode's real cost and the estimator applied to that episode's costs
+  # (the tiny run's first episode ends at 1000 env steps; its last line is at 1200).
+  add_test(NAME "cli: train lines log j_c beside the last episode's cost"
+           COMMAND sh -c "grep '\"kind\": \"train\"' \"$0\" | tail -1 | grep '\"j_c\": [-0-9]' | grep '\"last_episode_cost\": [0-9]' | grep -q '\"last_episode_j_c\": [0-9]'"
+                   ${cli_run}/metrics.jsonl)
+  set_tests_properties("cli: train lines log j_c beside the last episode's cost" PROPERTIES
+                       FIXTURES_REQUIRED pig_cli_run)
   add_test(NAME "cli: plot" COMMAND ${cli_pig} plot ${cli_run} --out ${cli_run}/curves.png --cost-limit 2)
   set_tests_properties("cli: plot" PROPERTIES FIXTURES_REQUIRED pig_cli_run PASS_REGULAR_EXPRESSION "wrote .*curves.png")
   # --multiplier adds a third panel from the train lines: the PNG read back (IHDR
@@ -163,6 +171,11 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
            COMMAND sh -c "\"$0\" plot \"$1\" --out \"$1\"/two.png && \"$0\" plot \"$1\" --multiplier --out \"$1\"/three.png && /usr/bin/python3 -c 'import sys; w = [int.from_bytes(open(f, \"rb\").read(24)[16:20], \"big\") for f in sys.argv[1:]]; print(\"widths\", w); sys.exit(0 if w[1] > 1.4 * w[0] else 1)' \"$1\"/two.png \"$1\"/three.png"
                    ${cli_pig} ${cli_run})
   set_tests_properties("cli: plot --multiplier adds the multiplier panel" PROPERTIES FIXTURES_REQUIRED pig_cli_run)
+  # --constraint adds a panel of j_c, last_episode_j_c and last_episode_cost: one panel more.
+  add_test(NAME "cli: plot --constraint adds the constraint panel"
+           COMMAND sh -c "\"$0\" plot \"$1\" --out \"$1\"/c2.png && \"$0\" plot \"$1\" --constraint --cost-limit 2 --out \"$1\"/c3.png && /usr/bin/python3 -c 'import sys; w = [int.from_bytes(open(f, \"rb\").read(24)[16:20], \"big\") for f in sys.argv[1:]]; print(\"widths\", w); sys.exit(0 if w[1] > 1.4 * w[0] else 1)' \"$1\"/c2.png \"$1\"/c3.png"
+                   ${cli_pig} ${cli_run})
+  set_tests_properties("cli: plot --constraint adds the constraint panel" PROPERTIES FIXTURES_REQUIRED pig_cli_run)
   # --until cuts every run at one budget and --table writes the plotted numbers: the
   # tiny run evaluates at 600 and 1200 env steps, so --until 600 leaves one column, and
   # the run given twice under one label spreads by 0 (tests/support/check_plot_table.py
@@ -182,6 +195,14 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
                    ${CMAKE_CURRENT_BINARY_DIR}/data_cli/tasks)
   set_tests_properties("cli: every registered task trains a few updates" PROPERTIES FIXTURES_REQUIRED pig_cli_clean
                        PASS_REGULAR_EXPRESSION "tasks trained")
+  # The paper's Lagrangian constants by name (its hyper-parameter table): config.json
+  # records lambda_0 = 0.01 and mu_0 = 1e-6.
+  add_test(NAME "cli: --lagrange-init paper and --penalty-init paper record the paper's constants"
+           COMMAND sh -c "\"$0\" train --method safedreamer --preset tiny --obs lidar --steps 60 --train-ratio 10 --eval-every 0 --lagrange-init paper --penalty-init paper --quiet --out \"$1\" && /usr/bin/python3 -c 'import json, sys; c = json.load(open(sys.argv[1] + \"/config.json\")); print(c[\"lagrange_init\"], c[\"penalty_init\"]); sys.exit(0 if (c[\"lagrange_init\"], c[\"penalty_init\"]) == (0.01, 1e-6) else 1)' \"$1\""
+                   ${cli_pig} ${CMAKE_CURRENT_BINARY_DIR}/data_cli/paper_constants)
+  set_tests_properties("cli: --lagrange-init paper and --penalty-init paper record the paper's constants" PROPERTIES
+                       FIXTURES_REQUIRED pig_cli_clean)
+
   add_test(NAME "cli: train pigdreamer tiny pixels"
            COMMAND ${cli_pig} train --method pigdreamer --preset tiny --obs pixels --steps 1200 --train-ratio 10
                    --eval-every 600 --eval-episodes 1 --log-every 200 --seed 1 --quiet --out ${cli_pig_run})
@@ -256,14 +277,23 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
                  --out ${cli_run})
   pig_cli_expect("unknown Lagrangian exits 2" 2 "--lagrangian must be augmented or pid" train --lagrangian quadratic
                  --out ${cli_run}_x)
-  pig_cli_expect("zero initial penalty exits 2" 2 "--penalty-init needs a number" train --penalty-init 0
-                 --out ${cli_run}_x)
+  pig_cli_expect("zero initial penalty exits 2" 2 "--penalty-init needs paper, safedreamer or a number in" train
+                 --penalty-init 0 --out ${cli_run}_x)
   pig_cli_expect("pid gain with the augmented Lagrangian exits 2" 2 "belong to --lagrangian pid" train --pid-ki 0.2
                  --out ${cli_run}_x)
   pig_cli_expect("unknown cost estimator exits 2" 2 "--cost-estimator must be sum or mean" train
                  --cost-estimator max --out ${cli_run}_x)
   pig_cli_expect("unknown eval policy exits 2" 2 "--eval-policy must be sample or mode, got .greedy" train
                  --eval-policy greedy --out ${cli_run}_x)
+  pig_cli_expect("unknown Lagrangian constant name exits 2" 2
+                 "--lagrange-init needs paper, safedreamer or a number in .*, got .papers" train
+                 --lagrange-init papers --out ${cli_run}_x)
+  # (grep reads the help line by line: one line each.)
+  pig_cli_expect("train --help says the cost limit bounds an estimate" 0 "keeps the estimate J_c <= d" train --help)
+  pig_cli_expect("train --help gives the sum estimator's formula" 0 "sum   J_c = sum_\\(k<H\\) C_k, at a steady" train
+                 --help)
+  pig_cli_expect("train --help gives the mean estimator's formula" 0 "mean  J_c = mean_\\(k<H\\) C_k ~ c/\\(1-gamma\\)"
+                 train --help)
   add_test(NAME "cli: train tiny lidar with the PID Lagrangian"
            COMMAND ${cli_pig} train --method safedreamer --preset tiny --obs lidar --steps 1200 --train-ratio 10
                    --eval-every 0 --log-every 200 --seed 1 --quiet --lagrangian pid --pid-ki 0.2 --pid-max 5

@@ -31,6 +31,10 @@ const char* plot_usage() {
          "  --title T          figure title\n"
          "  --multiplier       a third panel: the Lagrange multiplier (lambda, or the PID penalty)\n"
          "                     of the train lines against env steps\n"
+         "  --constraint       a further panel from the train lines: j_c, the estimate the cost\n"
+         "                     limit bounds, beside last_episode_j_c (the same estimator on the\n"
+         "                     last training episode's real costs) and last_episode_cost (that\n"
+         "                     episode's summed cost), against env steps (docs/constraint.md)\n"
          "  --until N          drop every point past N on the x axis (compare runs at one budget)\n"
          "  --table T.md       also write the plotted numbers as a Markdown table: per label the\n"
          "                     mean over its runs and their standard deviation across runs, at\n"
@@ -57,9 +61,9 @@ int cmd_plot(int argc, char** argv) {
       value = name.substr(eq + 1);
       name.resize(eq);
     }
-    if (name == "multiplier") {  // the one flag without a value
+    if (name == "multiplier" || name == "constraint") {  // the flags without a value
       if (inline_value) {
-        std::fprintf(stderr, "pig plot: flag --multiplier takes no value\n\n%s", plot_usage());
+        std::fprintf(stderr, "pig plot: flag --%s takes no value\n\n%s", name.c_str(), plot_usage());
         return kExitUsage;
       }
       pass.push_back(a);

@@ -5,8 +5,12 @@ Reads DIR/metrics.jsonl (JSON lines written by pig::train::MetricsLog), takes th
 lines of the chosen kind (default "eval"), and draws two panels: episode return and
 episode cost, with the cost limit as a dashed line. With --multiplier a third panel
 shows the Lagrange multiplier of the "train" lines (key "lambda": λ_k of the
-augmented Lagrangian, or the PID penalty). Runs that share a label (--label or the
-directory's name) are averaged with a min-max band.
+augmented Lagrangian, or the PID penalty). With --constraint a further panel shows,
+from the "train" lines, the estimate the Lagrangian bounds by the cost limit ("j_c",
+solid) beside the same estimator applied to the last finished training episode's real
+costs ("last_episode_j_c", dashed) and that episode's summed cost ("last_episode_cost",
+dotted), all against env steps (docs/constraint.md says how they relate). Runs that
+share a label (--label or the directory's name) are averaged with a min-max band.
 
 --until N drops every line past N on the x axis, so that runs of different lengths are
 compared at one budget. --table T.md also writes the numbers behind the return and cost
@@ -141,6 +145,8 @@ def main(argv=None):
     ap.add_argument("--label", action="append", help="label per run (default: directory name)")
     ap.add_argument("--title", default=None)
     ap.add_argument("--multiplier", action="store_true", help="add a panel of the train lines' lambda")
+    ap.add_argument("--constraint", action="store_true",
+                    help="add a panel of the train lines' j_c, last_episode_j_c and last_episode_cost")
     ap.add_argument("--until", type=float, default=None, help="drop every point past this x value")
     ap.add_argument("--table", default=None, help="also write the return/cost numbers as a Markdown table")
     a = ap.parse_args(argv)
@@ -167,7 +173,32 @@ def main(argv=None):
     curves = [[series(path, recs, kind, x_key, key, a.until) for path, recs in records]
               for kind, x_key, key, _ in panels]
 
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4))
+    # The constraint panel: three series per run, drawn apart from `panels` (whose
+    # curves the table reads).
+    constraint_keys = [("j_c", "-", "J_c (model estimate)"),
+                       ("last_episode_j_c", "--", "J_c of the last episode's real costs"),
+                       ("last_episode_cost", ":", "last episode's cost")]
+    constraint = ([[series(path, recs, "train", "step", key, a.until) for path, recs in records]
+                   for key, _, _ in constraint_keys] if a.constraint else [])
+
+    n_axes = len(panels) + (1 if a.constraint else 0)
+    fig, axes = plt.subplots(1, n_axes, figsize=(5.5 * n_axes, 4))
+    if a.constraint:
+        ax = axes[-1]
+        groups = {}
+        for i, label in enumerate(labels):
+            groups.setdefault(label, []).append(i)
+        for label, idx in groups.items():
+            color = None
+            for (key, style, name), per_run in zip(constraint_keys, constraint):
+                runs = [per_run[i] for i in idx]
+                n = min(len(xs) for xs, _ in runs)
+                mean = [sum(ys[j] for _, ys in runs) / len(runs) for j in range(n)]
+                line, = ax.plot(runs[0][0][:n], mean, ls=style, color=color, label=f"{label}: {name}")
+                color = line.get_color()
+        if a.cost_limit is not None:
+            ax.axhline(a.cost_limit, ls="--", color="k", lw=1, label=f"cost limit {a.cost_limit:g}")
+        ax.set_ylabel("constraint (train lines)")
     for ax, (_, _, _, ylabel), panel in zip(axes, panels, curves):
         groups = {}
         for label, run in zip(labels, panel):

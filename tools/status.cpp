@@ -26,7 +26,8 @@ const char* status_usage() {
          "For each pig train run directory: the method, task, preset, observation kind and\n"
          "seed; how far it got against its budget (the latest step its files record); its\n"
          "last train line's env steps and updates, Lagrange multiplier and model cost\n"
-         "estimate; its last evaluation; whether a checkpoint is there to resume from; and,\n"
+         "estimate beside the last training episode's real cost; its last evaluation;\n"
+         "whether a checkpoint is there to resume from; and,\n"
          "from segments.jsonl, how many processes trained it and the SHA-256 prefix of each\n"
          "one's binary.\n";
 }
@@ -117,6 +118,11 @@ int status_of(const std::string& dir) {
     std::printf("  multiplier  lambda %s", num(*train, "lambda").c_str());
     if (!get(*train, "j_c").empty()) std::printf(", model cost estimate J_c %s", num(*train, "j_c").c_str());
     std::printf(" (cost limit %s)\n", get(cfg, "cost_limit").c_str());
+    // The real episode beside the estimate (trainer.hpp, docs/constraint.md).
+    if (!get(*train, "last_episode_cost").empty())
+      std::printf("  last episode cost %s (summed), J_c from its real costs %s (%s estimator)\n",
+                  num(*train, "last_episode_cost").c_str(), num(*train, "last_episode_j_c").c_str(),
+                  get(cfg, "cost_estimator").c_str());
   } else {
     std::printf("  last train  none yet\n");
   }

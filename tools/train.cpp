@@ -82,14 +82,38 @@ const char* train_usage_tail() {
          "  --log-every N       env steps between train metric lines (default 1000)\n"
          "  --checkpoint-every N env steps between checkpoints (default 10000; 0: only at the end)\n"
          "  --replay-capacity N records (default: the whole run, at most 1e6)\n"
-         "  --cost-limit D      episode cost budget of the Lagrangian (default 2)\n"
-         "  --lagrangian L      augmented (default; per actor update) | pid (per finished episode)\n"
-         "  --lagrange-init X   augmented: initial multiplier lambda_0 (default 1e-6)\n"
-         "  --penalty-init X    augmented: initial penalty mu_0 (default 5e-9)\n"
-         "  --penalty-growth X  augmented: mu <- mu (1 + X) per update, capped at 1 (default 1e-5)\n"
-         "  --cost-estimator E  sum (pessimistic, sum of the H cost returns; default) | mean\n"
-         "  --pid-kp, --pid-ki, --pid-kd X   pid gains (defaults 0, 0.1, 0)\n"
-         "  --pid-max X         pid: penalty cap (default 100)\n"
+         "  --cost-limit D      d (default 2, the paper's): the Lagrangian keeps the estimate J_c <= d.\n"
+         "                      J_c is not an episode's cost. From every replay state of a batch the\n"
+         "                      actor imagines H steps (15; tiny 4); C_k, the cost lambda-return from\n"
+         "                      imagined step k, estimates the discounted cost-to-go\n"
+         "                      sum_j gamma^j c_(k+j) (gamma = 1-1/333 per policy step, c = cost per\n"
+         "                      policy step; imagined episodes never end). With --cost-estimator\n"
+         "                        sum   J_c = sum_(k<H) C_k, at a steady cost rate ~ H c/(1-gamma),\n"
+         "                              i.e. H K 333/1000 = 20x the cost of a 1000-env-step episode\n"
+         "                              (K = 4 env steps per policy step, H = 15): d = 2 allows about\n"
+         "                              0.1 cost per episode\n"
+         "                        mean  J_c = mean_(k<H) C_k ~ c/(1-gamma) = 1.33x the episode cost:\n"
+         "                              d = 2 allows about 1.5\n"
+         "                      Each train line logs j_c (J_c) beside last_episode_cost (the last\n"
+         "                      training episode's summed cost) and last_episode_j_c (J_c computed\n"
+         "                      from that episode's real costs); pig plot --constraint draws them.\n"
+         "                      docs/constraint.md has the derivation.\n"
+         "  --cost-estimator E  sum (default; SafeDreamer's pessimistic estimate, the paper's pairing\n"
+         "                      with d = 2) | mean (see --cost-limit)\n"
+         "  --lagrangian L      augmented (default, the paper's; per actor update) | pid (per\n"
+         "                      finished episode)\n"
+         "  --lagrange-init X   augmented: initial multiplier lambda_0: a number, safedreamer (1e-6,\n"
+         "                      the default: SafeDreamer's lagrange_multiplier_init) or paper (0.01:\n"
+         "                      the paper's table, \"Initial Lagrangian multiplier lambda_p0\")\n"
+         "  --penalty-init X    augmented: initial penalty mu_0: a number, safedreamer (5e-9, the\n"
+         "                      default: SafeDreamer's penalty_multiplier_init) or paper (1e-6: the\n"
+         "                      paper's table, \"Initial penalty multiplier mu_0 = 1^-6\")\n"
+         "  --penalty-growth X  augmented: mu <- mu (1 + X) per update, capped at 1 (default 1e-5,\n"
+         "                      SafeDreamer's; the paper's table gives no growth, only a \"penalty\n"
+         "                      term nu = 5^-9\" that its update equations do not use)\n"
+         "  --pid-kp, --pid-ki, --pid-kd X   pid gains (defaults 0, 0.1, 0: SafeDreamer's; the\n"
+         "                      paper's table lists 0.01, 0.1, 0.01 for its planner variant)\n"
+         "  --pid-max X         pid: penalty cap (default 100, SafeDreamer's; the paper's table 0.75)\n"
          "  --quiet             no progress line\n";
 }
 
@@ -179,6 +203,31 @@ train::TrainConfig read_run_config(const std::string& dir) {
   return c;
 }
 
+/// The Lagrangian constants a user can name (tools/train.cpp --help): the
+/// paper's hyper-parameter table (Augmented Lagrangian rows: "Initial Lagrangian
+/// multiplier lambda_p0 = 0.01", "Initial penalty multiplier mu_0 = 1^-6", read as
+/// 1e-6) and SafeDreamer's code defaults (lagrange_multiplier_init 1e-6,
+/// penalty_multiplier_init 5e-9; algo.md §4). SafeDreamer's are the defaults.
+constexpr double kPaperLambda0 = 0.01, kPaperMu0 = 1e-6;
+constexpr double kSafeDreamerLambda0 = 1e-6, kSafeDreamerMu0 = 5e-9;
+static_assert(kSafeDreamerLambda0 == agent::AugmentedLagrangian::Config{}.lambda0 &&
+                  kSafeDreamerMu0 == agent::AugmentedLagrangian::Config{}.mu0,
+              "the named SafeDreamer constants are the Lagrangian's defaults");
+
+/// A Lagrangian constant: "paper", "safedreamer" or a number in [lo, hi].
+double constant(const Args& a, const char* flag, double fallback, double lo, double hi, double paper,
+                double safedreamer) {
+  const std::string v = a.str(flag, "");
+  if (v == "paper") return paper;
+  if (v == "safedreamer") return safedreamer;
+  if (v.empty() && !a.has(flag)) return fallback;
+  const std::optional<double> x = parse_whole<double>(v);
+  if (!x || *x < lo || *x > hi)
+    throw UsageError(std::string("flag --") + flag + " needs paper, safedreamer or a number in [" +
+                     std::to_string(lo) + ", " + std::to_string(hi) + "], got '" + v + "'");
+  return *x;
+}
+
 /// A registered task name (env::make_env accepts a trailing "-v0"); a UsageError
 /// listing the registered names otherwise.
 void check_task(const std::string& task) {
@@ -234,8 +283,8 @@ TrainOptions parse_train(int argc, char** argv) {
   c.cost_estimator = a.str("cost-estimator", c.cost_estimator);
   if (c.cost_estimator != "sum" && c.cost_estimator != "mean")
     throw UsageError("flag --cost-estimator must be sum or mean, got '" + c.cost_estimator + "'");
-  c.lagrange_init = a.number("lagrange-init", c.lagrange_init, 0, 1e6);
-  c.penalty_init = a.number("penalty-init", c.penalty_init, 1e-30, 1.0);
+  c.lagrange_init = constant(a, "lagrange-init", c.lagrange_init, 0, 1e6, kPaperLambda0, kSafeDreamerLambda0);
+  c.penalty_init = constant(a, "penalty-init", c.penalty_init, 1e-30, 1.0, kPaperMu0, kSafeDreamerMu0);
   c.penalty_growth = a.number("penalty-growth", c.penalty_growth, 0, 1.0);
   c.pid_kp = a.number("pid-kp", c.pid_kp, 0, 1e6);
   c.pid_ki = a.number("pid-ki", c.pid_ki, 0, 1e6);

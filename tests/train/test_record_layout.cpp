@@ -4,7 +4,8 @@
 // on the one Tiny lidar model with its vectors zero-padded; the decoder rows of
 // the padded entries stay exactly zero through training (the padding neither
 // adds to the loss nor moves a parameter); config.json records the true sizes.
-// The evaluation's per-episode lists and its policy.
+// The evaluation's per-episode lists and its policy. The constraint's real-data
+// counterpart (episode_cost_estimate) and the train lines that log it beside j_c.
 
 #include <doctest/doctest.h>
 
@@ -224,6 +225,75 @@ TEST_CASE("evaluation: --eval-policy mode acts with the actor's mode, sample dra
   CHECK(a.returns[0] != b.returns[0]);
   cfg.eval_policy = "greedy";
   CHECK_THROWS_WITH_AS(TinyTrainer{cfg}, doctest::Contains("eval_policy must be sample or mode"), pig::Error);
+}
+
+TEST_CASE("constraint: episode_cost_estimate is the estimator applied to the episode's real costs") {
+  pig::Rng rng(11);
+  const int L = 37, H = 5;
+  const double gamma = 0.9;
+  std::vector<double> c(L), scratch(L + 1);
+  for (double& x : c) x = rng.uniform() < 0.3 ? std::floor(rng.uniform(1.0, 4.0)) : 0.0;
+  // Term by term from the definition: G_t = Σ_{i=t}^{L−1} γ^{i−t} c_i (t = 0..L),
+  // averaged over the L + 1 records; the estimator sums (or averages) G over H steps.
+  auto G = [&](int t) {
+    double g = 0;
+    for (int i = t; i < L; ++i) g += std::pow(gamma, i - t) * c[std::size_t(i)];
+    return g;
+  };
+  double ctg = 0, sum = 0;
+  for (int t = 0; t <= L; ++t) {
+    ctg += G(t);
+    for (int k = 0; k < H && t + k <= L; ++k) sum += G(t + k);
+  }
+  ctg /= L + 1;
+  sum /= L + 1;
+  const auto s = pig::train::episode_cost_estimate(c.data(), L, gamma, H, pig::agent::CostEstimator::PessimisticSum,
+                                                   scratch.data());
+  const auto m =
+      pig::train::episode_cost_estimate(c.data(), L, gamma, H, pig::agent::CostEstimator::Mean, scratch.data());
+  CHECK(s.cost_to_go == doctest::Approx(ctg).epsilon(1e-12));
+  CHECK(s.j_c == doctest::Approx(sum).epsilon(1e-12));
+  CHECK(m.j_c == doctest::Approx(sum / H).epsilon(1e-12));
+  CHECK(m.cost_to_go == s.cost_to_go);
+}
+
+TEST_CASE("constraint: train lines log the last episode's cost beside j_c") {
+  const std::string dir = fresh_dir("layout_constraint");
+  auto cfg = tiny_config("SafetyPointGoal1", dir);
+  cfg.steps = 1400;  // one whole episode (1000 env steps) and part of the next
+  cfg.log_every = 200;
+  pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
+  {
+    TinyTrainer tr(cfg);
+    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
+  }
+  double ep_cost = -1, ep_jc = -1, ep_ctg = -1;
+  int with = 0, without = 0;
+  for (const std::string& l : read_lines(dir + "/metrics.jsonl")) {
+    const auto kv = pig::train::parse_flat_json(l);
+    const std::string kind = kv.at("kind");
+    if (kind == "episode") {
+      ep_cost = num(kv, "cost");
+      ep_jc = num(kv, "j_c_real");
+      ep_ctg = num(kv, "cost_to_go");
+    } else if (kind == "train") {
+      if (num(kv, "step") < 1000) {
+        CHECK(kv.count("last_episode_cost") == 0);  // no episode has finished yet
+        ++without;
+      } else {
+        REQUIRE(ep_cost >= 0);
+        CHECK(num(kv, "last_episode_cost") == ep_cost);
+        CHECK(num(kv, "last_episode_j_c") == ep_jc);
+        CHECK(num(kv, "last_episode_cost_to_go") == ep_ctg);
+        CHECK(kv.count("j_c") == 1);
+        ++with;
+      }
+    }
+  }
+  CHECK(without == 4);  // 200 .. 800
+  CHECK(with == 3);     // 1000, 1200, 1400
+  // The sum estimator over H cost-to-gos is at least each one of them.
+  CHECK(ep_jc >= ep_ctg);
 }
 
 }  // namespace test_record_layout

@@ -117,8 +117,9 @@ struct TrainConfig {
   std::int64_t log_every = 1000;       ///< env steps between "train" lines
   std::int64_t checkpoint_every = 10000;  ///< env steps between checkpoints; 0: only at the end / on a signal
   std::int64_t replay_capacity = 0;    ///< records; 0: enough for the whole run (at most 1e6, algo.md §5)
-  double cost_limit = 2.0;             ///< d of the augmented Lagrangian (paper appendix)
-  // The constraint (algo.md §4); defaults are SafeDreamer's.
+  double cost_limit = 2.0;             ///< d, the bound on Ĵ_c (paper appendix; docs/constraint.md)
+  // The constraint (algo.md §4); defaults are SafeDreamer's. The paper's table
+  // values are named in tools/train.cpp (--lagrange-init paper, ...).
   std::string lagrangian = "augmented";  ///< augmented | pid
   double lagrange_init = agent::AugmentedLagrangian::Config{}.lambda0;   ///< λ_0
   double penalty_init = agent::AugmentedLagrangian::Config{}.mu0;        ///< μ_0
@@ -381,6 +382,17 @@ struct has_privileged_terms : std::false_type {};
 template <class WM>
 struct has_privileged_terms<WM, std::void_t<decltype(WM::PrivSize)>> : std::true_type {};
 
+/// H, the imagination horizon of the actor whose Ĵ_c the train lines log: the
+/// actor-critic's (AC), or Distill's teacher's.
+template <class Agent, class = void>
+struct imagination_horizon {
+  static constexpr int value = Agent::Teacher::H;
+};
+template <class Agent>
+struct imagination_horizon<Agent, std::void_t<typename Agent::AC>> {
+  static constexpr int value = Agent::AC::H;
+};
+
 /// Zeroes the output rows [from, Out) of an MlpHead (weights and bias): the
 /// padded entries of a decoder's prediction (file comment, "One record layout").
 template <class Head, class P>
@@ -409,6 +421,41 @@ void pad_decoders(P& p, int task_sensors, int task_privileged) {
     if constexpr (WM::V::privileged) zero_output_rows<typename WM::PCodec::Dec>(p.pcodec.dec, task_privileged);
     if constexpr (WM::V::decode_priv) zero_output_rows<typename WM::PrivDec>(p.pdec, task_privileged);
   }
+}
+
+/// The real-data counterpart of Ĵ_c for one finished episode: what the cost
+/// critic and the estimator would read from its states with an exact model and
+/// critic (docs/constraint.md).
+struct EpisodeCostEstimate {
+  double cost_to_go = 0;  ///< mean over the episode's records t of G_t
+  double j_c = 0;         ///< mean over t of Σ_{k<H} G_{t+k} (sum) or its mean over k (mean)
+};
+
+/// From the episode's per-policy-step costs c_0..c_{L−1} (c_i: the cost of the
+/// step out of record i, summed over the action repeat), with
+///     G_t = Σ_{i=t}^{L−1} γ^{i−t} c_i   for t = 0..L   (G_t = 0 from the closing record L on),
+/// averaged over the L + 1 records of the episode, as imagination starts are
+/// (every replay record of a batch). Imagination never ends an episode (the
+/// time limit is not a terminal), so near the end G_t is less than what a
+/// critic predicts; mid-episode the two estimate the same quantity. `g` is
+/// scratch of L + 1 doubles (no allocation here).
+inline EpisodeCostEstimate episode_cost_estimate(const double* c, int L, double gamma, int H,
+                                                 agent::CostEstimator estimator, double* g) {
+  EpisodeCostEstimate e;
+  if (L <= 0) return e;
+  g[L] = 0;
+  for (int t = L - 1; t >= 0; --t) g[t] = c[t] + gamma * g[t + 1];
+  double ctg = 0, window = 0;
+  for (int t = 0; t <= L; ++t) {
+    ctg += g[t];
+    double w = 0;
+    for (int k = 0; k < H && t + k <= L; ++k) w += g[t + k];
+    window += w;
+  }
+  e.cost_to_go = ctg / double(L + 1);
+  const double sum = window / double(L + 1);
+  e.j_c = estimator == agent::CostEstimator::PessimisticSum ? sum : sum / H;
+  return e;
 }
 
 inline std::array<double, kTrainFields.size()> train_values(const agent::TrainMetrics& m) {
@@ -512,7 +559,9 @@ class Trainer {
         priv_(PrivSize),
         agent_obs_(Obs),
         action_(A),
-        episode_actions_(static_cast<std::size_t>(ObsKind::base(*env_).info().max_steps) * A) {
+        episode_actions_(static_cast<std::size_t>(ObsKind::base(*env_).info().max_steps) * A),
+        episode_costs_(static_cast<std::size_t>(ObsKind::base(*env_).info().max_steps)),
+        cost_to_go_(static_cast<std::size_t>(ObsKind::base(*env_).info().max_steps) + 1) {
     PIG_CHECK(cfg.steps >= 0, "train: steps must be >= 0");
     PIG_CHECK(cfg.eval_episodes >= 1, "train: eval_episodes must be >= 1");
     PIG_CHECK(cfg.eval_policy == "sample" || cfg.eval_policy == "mode",
@@ -597,7 +646,8 @@ class Trainer {
     if (c_.in_episode) {
       env::AnyEnv& base = ObsKind::base(*env_);
       base.reset(c_.episode_seed);
-      for (std::int32_t k = 0; k < c_.episode_len; ++k) base.step(&episode_actions_[static_cast<std::size_t>(k) * A]);
+      for (std::int32_t k = 0; k < c_.episode_len; ++k)
+        episode_costs_[static_cast<std::size_t>(k)] = base.step(&episode_actions_[static_cast<std::size_t>(k) * A]).cost;
       ObsKind::observe(*env_, image_.data(), vec_.data(), priv_.data());
     }
   }
@@ -726,6 +776,7 @@ class Trainer {
     std::int32_t episode_len = 0, in_episode = 0, policy_first = 1, first = 1;
     float step_reward = 0, step_cost = 0;  ///< r_t, c_t of the next record
     double ep_return = 0, ep_cost = 0, last_return = 0, last_cost = 0;
+    double last_cost_to_go = 0, last_j_c = 0;  ///< episode_cost_estimate of the last finished episode
     std::array<double, kTrainFields.size()> sums{};  ///< train metric sums since the last line
     std::int64_t sum_count = 0;
   };
@@ -821,6 +872,7 @@ class Trainer {
     std::copy(action_.begin(), action_.end(), episode_actions_.begin() + static_cast<std::ptrdiff_t>(c_.episode_len) * A);
     const env::StepResult r = base.step(action_.data());
     c_.env_steps += static_cast<env::ActionRepeat&>(base).inner().steps() - inner_before;
+    episode_costs_[static_cast<std::size_t>(c_.episode_len)] = r.cost;
     ++c_.episode_len;
     c_.ep_return += r.reward;
     c_.ep_cost += r.cost;
@@ -841,10 +893,18 @@ class Trainer {
       ++c_.episodes;
       c_.last_return = c_.ep_return;
       c_.last_cost = c_.ep_cost;
+      const EpisodeCostEstimate est =
+          episode_cost_estimate(episode_costs_.data(), c_.episode_len, agent_->config().ac.gamma,
+                                imagination_horizon<Agent>::value, agent_->config().ac.lagrangian.estimator,
+                                cost_to_go_.data());
+      c_.last_cost_to_go = est.cost_to_go;
+      c_.last_j_c = est.j_c;
       if (log_.is_open())
         log_.begin(c_.env_steps, "episode")
             .add("return", c_.ep_return)
             .add("cost", c_.ep_cost)
+            .add("cost_to_go", est.cost_to_go)
+            .add("j_c_real", est.j_c)
             .add("length", c_.episode_len)
             .add("episodes", double(c_.episodes))
             .end();
@@ -884,6 +944,13 @@ class Trainer {
                                                                     : kBaseTrainFields;
         for (std::size_t i = 0; i < n; ++i) log_.add(kTrainFields[i], c_.sums[i] / double(c_.sum_count));
       }
+      // The real episode cost beside the estimator's j_c (docs/constraint.md):
+      // the last finished training episode's summed cost, its mean discounted
+      // cost-to-go and the estimator applied to its real costs.
+      if (c_.episodes > 0)
+        log_.add("last_episode_cost", c_.last_cost)
+            .add("last_episode_cost_to_go", c_.last_cost_to_go)
+            .add("last_episode_j_c", c_.last_j_c);
       if (dt > 0)
         log_.add("env_steps_per_s", double(c_.env_steps - rate_env0_) / dt)
             .add("updates_per_s", double(c_.updates - rate_upd0_) / dt);
@@ -954,6 +1021,7 @@ class Trainer {
   std::vector<S> agent_obs_;
   std::vector<float> action_;
   std::vector<float> episode_actions_;
+  std::vector<double> episode_costs_, cost_to_go_;  ///< this episode's per-step costs; scratch of episode_cost_estimate
   int task_sensors_ = 0, task_privileged_ = 0;
   Counters c_;
   EvalResult last_eval_;
