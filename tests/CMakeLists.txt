@@ -176,6 +176,14 @@ if(PIG_HAVE_ENV AND PIG_BUILD_TOOLS AND NOT PIG_SANITIZE)
            COMMAND sh -c "\"$0\" plot \"$1\" --out \"$1\"/c2.png && \"$0\" plot \"$1\" --constraint --cost-limit 2 --out \"$1\"/c3.png && /usr/bin/python3 -c 'import sys; w = [int.from_bytes(open(f, \"rb\").read(24)[16:20], \"big\") for f in sys.argv[1:]]; print(\"widths\", w); sys.exit(0 if w[1] > 1.4 * w[0] else 1)' \"$1\"/c2.png \"$1\"/c3.png"
                    ${cli_pig} ${cli_run})
   set_tests_properties("cli: plot --constraint adds the constraint panel" PROPERTIES FIXTURES_REQUIRED pig_cli_run)
+  # PIG -Unprivileged is SafeDreamer under its own label: the same flags give the same
+  # metrics as the SafeDreamer run above (wall-clock rates aside), and config.json
+  # differs only in "method".
+  add_test(NAME "cli: pig_unprivileged trains as safedreamer under its own label"
+           COMMAND sh -c "\"$0\" train --method pig_unprivileged --preset tiny --obs lidar --steps 1200 --train-ratio 10 --eval-every 600 --eval-episodes 1 --log-every 200 --seed 1 --quiet --out \"$2\" && /usr/bin/python3 -c 'import json, sys; a, b = sys.argv[1:]; rd = lambda d: [{k: v for k, v in json.loads(l).items() if not k.endswith(\"_per_s\")} for l in open(d + \"/metrics.jsonl\")]; ca, cb = json.load(open(a + \"/config.json\")), json.load(open(b + \"/config.json\")); ok = rd(a) == rd(b) and len(rd(a)) > 0 and ca[\"method\"] == \"safedreamer\" and cb[\"method\"] == \"pig_unprivileged\" and {k: v for k, v in ca.items() if k != \"method\"} == {k: v for k, v in cb.items() if k != \"method\"}; print(\"same metrics\" if ok else \"differ\"); sys.exit(0 if ok else 1)' \"$1\" \"$2\""
+                   ${cli_pig} ${cli_run} ${CMAKE_CURRENT_BINARY_DIR}/data_cli/unprivileged)
+  set_tests_properties("cli: pig_unprivileged trains as safedreamer under its own label" PROPERTIES
+                       FIXTURES_REQUIRED pig_cli_run)
   # --until cuts every run at one budget and --table writes the plotted numbers: the
   # tiny run evaluates at 600 and 1200 env steps, so --until 600 leaves one column, and
   # the run given twice under one label spreads by 0 (tests/support/check_plot_table.py

@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
-// pig train/eval/export for --method safedreamer: the models this build compiles for it.
+// pig train/eval/export for --method safedreamer and pig_unprivileged (the paper's
+// "PIG -Unprivileged" ablation row is SafeDreamer, algo.md §7): the models this build
+// compiles for them.
 
 #include "methods.hpp"
 #include "pig/agent/safe_dreamer.hpp"
@@ -37,7 +39,7 @@ int run_safedreamer(const Job& job) {
     return run_job<agent::SafeDreamer<model::Paper, ImageCodec>, train::PixelObs<model::Paper::image>, model::Paper,
                    ImageCodec>(job);
 #endif
-  throw not_compiled("safedreamer", preset, obs, compiled_safedreamer());
+  throw not_compiled(job.train.cfg.method, preset, obs, compiled_safedreamer());
 }
 
 }  // namespace pig::tools

@@ -52,6 +52,11 @@ inline constexpr Method kMethods[] = {
      "PIGDreamer: privileged RSSM, oracle alignment, heads/critics on both states, Twisted Imagination"},
     {"safedreamer", &run_safedreamer, &compiled_safedreamer,
      "SafeDreamer: DreamerV3 + augmented Lagrangian, no privileged information"},
+    // The paper's ablation "PIG -Unprivileged" is PIGDreamer without privileged
+    // information, i.e. SafeDreamer (algo.md §7): the same runner and models,
+    // its own label in config.json so that the ablation table has its row.
+    {"pig_unprivileged", &run_safedreamer, &compiled_safedreamer,
+     "PIG -Unprivileged (ablation): SafeDreamer under its own label"},
     {"informed_dreamer", &run_informed_dreamer, &compiled_informed_dreamer,
      "Informed-Dreamer: SafeDreamer whose decoder also reconstructs i"},
     {"pig_norep", &run_pig_norep, &compiled_pig_norep, "PIGDreamer without the oracle alignment (ablation)"},

@@ -51,8 +51,9 @@ const char* train_usage_head() {
          "DIR/metrics.jsonl, DIR/checkpoint.bin, DIR/replay.bin and DIR/segments.jsonl\n"
          "(one line per process on DIR: where it started and the SHA-256 of its binary).\n"
          "\n"
-         "  --method M          pigdreamer (default) | safedreamer | informed_dreamer | pig_norep | pig_nli\n"
-         "                      | scaffolder | distill\n"
+         "  --method M          pigdreamer (default) | safedreamer | pig_unprivileged (the paper's\n"
+         "                      \"PIG -Unprivileged\" ablation: SafeDreamer under its own label)\n"
+         "                      | informed_dreamer | pig_norep | pig_nli | scaffolder | distill\n"
          "                      compiled into this binary:\n";
 }
 
