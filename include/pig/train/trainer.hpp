@@ -435,7 +435,8 @@ struct EpisodeCostEstimate {
 /// step out of record i, summed over the action repeat), with
 ///     G_t = Σ_{i=t}^{L−1} γ^{i−t} c_i   for t = 0..L   (G_t = 0 from the closing record L on),
 /// averaged over the L + 1 records of the episode, as imagination starts are
-/// (every replay record of a batch). Imagination never ends an episode (the
+/// replay records drawn uniformly (the batch's windows, Cfg::imag_starts of
+/// them). Imagination never ends an episode (the
 /// time limit is not a terminal), so near the end G_t is less than what a
 /// critic predicts; mid-episode the two estimate the same quantity. `g` is
 /// scratch of L + 1 doubles (no allocation here).
