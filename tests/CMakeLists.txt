@@ -14,7 +14,7 @@ endif()
 
 # Which areas this build compiles: tests/<area>/, and compile_fail and package (the
 # tests below). tools/test.sh splits them over three trees (see there).
-set(PIG_TEST_AREAS "core;nn;conv;compose;dist;model;agent;train;pig;env;camera;compile_fail;package" CACHE STRING
+set(PIG_TEST_AREAS "core;kernels;nn;conv;compose;dist;model;agent;train;pig;env;camera;compile_fail;package" CACHE STRING
     "test areas to build")
 
 # PIG_TEST_UNITY_AREAS: the areas compiled as one unity translation unit each
@@ -58,6 +58,7 @@ function(pig_test_area area)
 endfunction()
 
 pig_test_area(core pig::compiled)
+pig_test_area(kernels pig::compiled)
 pig_test_area(nn pig::compiled)
 pig_test_area(conv pig::compiled)
 pig_test_area(compose pig::compiled)

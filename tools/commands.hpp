@@ -41,5 +41,8 @@ const char* report_usage();
 /// `pig status`: where runs stand, from their run directories (tools/status.cpp).
 int cmd_status(int argc, char** argv);
 const char* status_usage();
+/// `pig status --kernels [--preset P]`: the kernel dispatch table for a preset on
+/// this machine (tools/kernels_table.cpp); cmd_status hands it its argv.
+int status_kernels(int argc, char** argv);
 
 }  // namespace pig::tools

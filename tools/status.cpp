@@ -22,6 +22,7 @@ namespace pig::tools {
 
 const char* status_usage() {
   return "usage: pig status DIR...\n"
+         "       pig status --kernels [--preset small|tiny|paper]\n"
          "\n"
          "For each pig train run directory: the method, task, preset, observation kind and\n"
          "seed; how far it got against its budget (the latest step its files record); its\n"
@@ -29,7 +30,11 @@ const char* status_usage() {
          "estimate beside the last training episode's real cost; its last evaluation;\n"
          "whether a checkpoint is there to resume from; and,\n"
          "from segments.jsonl, how many processes trained it and the SHA-256 prefix of each\n"
-         "one's binary.\n";
+         "one's binary.\n"
+         "\n"
+         "With --kernels: the kernel dispatch table of a preset (default small) on this\n"
+         "machine: for each conv stage and dense GEMM, at the training batch and at batch 1,\n"
+         "the form chosen, whether it runs on this CPU (or what it falls back to), and why.\n";
 }
 
 namespace {
@@ -153,6 +158,9 @@ int status_of(const std::string& dir) {
 }  // namespace
 
 int cmd_status(int argc, char** argv) {
+  // The kernel dispatch table instead of run directories (tools/kernels_table.cpp).
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--kernels") return status_kernels(argc, argv);
   std::vector<std::string> dirs;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];

@@ -297,7 +297,8 @@ class Policy {
     PIG_CHECK(all_finite(w.obs.map()), "Policy::act: the observation holds NaN or Inf");
     if constexpr (conv_bf16) {
       static_assert(Frozen, "a Bf16Conv policy encodes with the kernels of its last freeze");
-      ConvBf16::forward(enc, kernels_->conv, w.obs.map(), w.embed.map(), w.enc.ws);
+      // The bf16 dot-product kernel the dispatch table picks for this CPU.
+      ConvBf16::forward(enc, kernels_->conv, w.obs.map(), w.embed.map(), w.enc.ws, dispatch::bf16_dot_kernel());
     } else if constexpr (Frozen)
       Codec::encode_enc_prepared(enc, w.obs.map(), w.embed.map(), w.enc);
     else

@@ -45,6 +45,7 @@
 #include <type_traits>
 
 #include "pig/core/config.hpp"
+#include "pig/kernels/dispatch.hpp"
 #include "pig/kernels/sgemm.hpp"
 #include "pig/core/tensor.hpp"
 
@@ -216,22 +217,6 @@ SgemmOperand sgemm_operand(const Eigen::MatrixBase<D>& m) {
     return {m.derived().data(), 1, m.outerStride()};
 }
 
-/// Whether gemm(C, A, B) is a float matrix-vector product that runs
-/// detail::sgemv: one column, A column-major and B and C with direct access
-/// and unit inner strides known at compile time (maps, columns, blocks);
-/// other matrix-vector products stay on Eigen's.
-template <class DC, class DA, class DB>
-inline constexpr bool gemv_form =
-    std::is_same_v<typename DC::Scalar, float> && DC::ColsAtCompileTime == 1 && !DA::IsRowMajor &&
-    static_cast<int>(Eigen::internal::traits<DA>::Flags & Eigen::DirectAccessBit) != 0 &&
-    static_cast<int>(Eigen::internal::traits<DB>::Flags & Eigen::DirectAccessBit) != 0 &&
-    static_cast<int>(Eigen::internal::traits<DC>::Flags & Eigen::DirectAccessBit) != 0 &&
-    DA::InnerStrideAtCompileTime == 1 && DC::InnerStrideAtCompileTime == 1;
-
-/// Below this many multiply-adds a coefficient-based (lazy) product beats
-/// packing; Eigen uses a similar cut-off (EIGEN_GEMM_TO_COEFFBASED_THRESHOLD).
-inline constexpr long kLazyProductMacs = 20 * 20 * 20;
-
 }  // namespace detail
 
 /// Allocates this thread's GEMM packing scratch now rather than at the first
@@ -258,11 +243,13 @@ void gemm(const Eigen::MatrixBase<DC>& C_, const Eigen::MatrixBase<DA>& A, const
   static_assert(DB::ColsAtCompileTime == N, "gemm: columns of B must equal columns of C.");
   static_assert(!DC::IsRowMajor || M == 1, "gemm: C must be column-major.");
   DC& C = out(C_);
-  if constexpr (detail::gemv_form<DC, DA, DB>) {
+  // The form comes from the dispatch table (kernels/dispatch.hpp).
+  constexpr dispatch::GemmForm form = dispatch::gemm_form<S>(M, N, K, dispatch::gemv_operands<DC, DA, DB>);
+  if constexpr (form == dispatch::GemmForm::Sgemv) {
     // A float matrix-vector product on sgemm's sum (kernels/sgemm.hpp).
     detail::scale_for_accumulate(C, beta);
     detail::sgemv(M, K, A.derived().data(), A.outerStride(), B.derived().data(), B.innerStride(), C.data(), alpha);
-  } else if constexpr (N == 1 || M == 1 || static_cast<long>(M) * N * K <= detail::kLazyProductMacs) {
+  } else if constexpr (form == dispatch::GemmForm::Lazy) {
     // Matrix-vector and tiny products: Eigen's fixed-size paths allocate
     // nothing and keep only vector-sized temporaries.
     if (beta == S(0)) {
@@ -286,7 +273,7 @@ void gemm(const Eigen::MatrixBase<DC>& C_, const Eigen::MatrixBase<DA>& A, const
       // beta = 0: sgemm writes C without a pass to zero it first (the same floats).
       if (beta != S(0)) detail::scale_for_accumulate(C, beta);
       detail::sgemm(M, N, K, detail::sgemm_operand(A), detail::sgemm_operand(B), C.data(), C.outerStride(), alpha,
-                    nullptr, simd_best(), beta == S(0));
+                    nullptr, dispatch::simd_kernel(), beta == S(0));
     } else {
       detail::scale_for_accumulate(C, beta);
       constexpr int LhsOrder = DA::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;
@@ -363,7 +350,7 @@ struct PackedLhs {
  public:
   /// Whether product() uses the packed panels: the shapes gemm() sends to
   /// Eigen's GEBP kernel. Matrix-vector and tiny products read A in place.
-  static constexpr bool blocked = !(N == 1 || M == 1 || static_cast<long>(M) * N * K <= detail::kLazyProductMacs);
+  static constexpr bool blocked = dispatch::gemm_blocked(M, N, K);
   /// Scalars of the packed form (float: rows padded to whole 32-row panels;
   /// double: blocks padded to alignment); dst of pack() must be aligned to
   /// kTensorAlignBytes, as Tensor storage is.
@@ -422,7 +409,8 @@ struct PackedLhs {
         // beta = 0 writes C without zeroing it first, as in gemm().
         if (beta != S(0)) detail::scale_for_accumulate(C, beta);
         detail::sgemm(M, Nc, K, detail::SgemmOperand{nullptr, 0, 0}, detail::sgemm_operand(B), C.data(),
-                      C.outerStride(), alpha, packed, simd_best(), beta == S(0));
+                      C.outerStride(), alpha, packed, dispatch::simd_kernel(),
+                      beta == S(0));
       } else {
         detail::scale_for_accumulate(C, beta);
         constexpr int RhsOrder = DB::IsRowMajor ? Eigen::RowMajor : Eigen::ColMajor;

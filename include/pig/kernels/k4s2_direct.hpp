@@ -43,6 +43,7 @@
 #include <cstddef>
 
 #include "pig/core/config.hpp"
+#include "pig/kernels/dispatch.hpp"
 #include "pig/kernels/sgemm.hpp"
 #include "pig/kernels/simd.hpp"
 #include "pig/kernels/channel_stats.hpp"
@@ -52,25 +53,25 @@ namespace pig::nn::detail {
 template <int H, int W, int Cin, int Cout>
 struct K4S2Direct {
   static constexpr int Ho = H / 2, Wo = W / 2, P = Ho * Wo, K = 16 * Cin;
+  using Geometry = pig::dispatch::K4S2DirectGeometry<H, W, Cin>;
   /// A plane row: Wo values and a zero on each side, padded to whole vectors.
-  static constexpr int row_stride = (Wo + 2 + 15) / 16 * 16;
-  static constexpr int plane_size = (Ho + 2) * row_stride;
+  static constexpr int row_stride = Geometry::row_stride;
+  static constexpr int plane_size = Geometry::plane_size;
   /// Scratch floats (the phase planes), aligned like Tensor storage.
-  static constexpr int scratch_size = 4 * Cin * plane_size;
-  /// The shapes this form covers: output rows of whole 16-pixel vectors,
-  /// channels in groups of 16 (two 8-channel tiles), one depth block of the
-  /// sum; and an x86 build (forward() is AVX-512 code, compiled only there).
-  static constexpr bool applies = PIG_SIMD_X86 != 0 && H % 2 == 0 && W % 2 == 0 && Wo % 16 == 0 && Cout % 16 == 0 &&
-                                  K <= pig::detail::kSgemmKc && Cin >= 1;
+  static constexpr int scratch_size = Geometry::scratch_size;
+  /// The shapes this form covers (pig::dispatch::k4s2_direct_applies: output
+  /// rows of whole 16-pixel vectors, channels in groups of 16, one depth block
+  /// of the sum, an x86 build).
+  static constexpr bool applies = pig::dispatch::k4s2_direct_applies(H, W, Cin, Cout);
 
   /// Whether forward() runs on this CPU (AVX-512 only; elsewhere Conv2D keeps im2col).
-  static bool available() { return applies && simd_best() == SimdKernel::Avx512; }
+  static bool available() { return applies && pig::dispatch::direct_runs(); }
   /// Whether forward() can also write the per-pixel statistics of the
   /// output's channels with ChannelNorm's floats (channel_stats.hpp): 16
   /// output channels, where one output row's channel-major tile holds all of
   /// them, and Stats16 exact here.
-  static constexpr bool stats_applies = applies && Cout == 16;
-  static bool stats_available() { return stats_applies && available() && Stats16::exact(); }
+  static constexpr bool stats_applies = pig::dispatch::k4s2_direct_stats_applies(H, W, Cin, Cout);
+  static bool stats_available() { return stats_applies && pig::dispatch::direct_stats_run<Stats16>(); }
 
 #if PIG_SIMD_X86
   /// y (P x Cout channels-last, one image) = conv(x - shift) (x: H x W x Cin,

@@ -45,6 +45,7 @@
 #include <Eigen/Core>
 #include <cstddef>
 
+#include "pig/kernels/dispatch.hpp"
 #include "pig/kernels/gemm.hpp"
 #include "pig/core/tensor.hpp"
 
@@ -55,22 +56,12 @@ struct WinogradK4S2 {
   static constexpr int Ho = H / 2, Wo = W / 2;
   static constexpr int TH = Ho / 2, TW = Wo / 2, T = TH * TW;  ///< 2x2 output tiles per image
   static constexpr int C4 = 4 * C;                             ///< space-to-depth channels
-  /// 2x2 output tiles need even output sizes.
-  static constexpr bool applicable = H % 4 == 0 && W % 4 == 0 && H >= 4 && W >= 4;
+  /// 2x2 output tiles need even output sizes. Whether a call takes this form
+  /// is the dispatch table's choice (kernels/dispatch.hpp, K4S2Choice).
+  static constexpr bool applicable = pig::dispatch::winograd_applicable(H, W);
   static constexpr int kernel_size = 9 * Cf * C4;  ///< U (or dU)
   static constexpr int v_per_image = 9 * C4 * T;
   static constexpr int m_per_image = 9 * Cf * T;
-
-  /// ConvAlgo::Auto's choice for a call over B images: at least 8 image
-  /// channels and MinTiles output tiles over the call. The kernel is
-  /// transformed (and packed) once per call, so below some tile count the
-  /// direct im2col product is faster; where that is depends on the layer
-  /// (Conv2D and ConvTranspose2D pass their own, bench/README.md, BM_Conv).
-  /// With 3 image channels the point GEMMs are 12 deep and a prototype on
-  /// 64x64x3 -> 16 gained little (forward, at times it lost; backward too):
-  /// not worth a second form of the encoder's first and the decoder's last stage.
-  template <int B, int MinTiles>
-  static constexpr bool pays = applicable && C >= 8 && T * B >= MinTiles;
 
   /// The scratch of one block of Nb images: U and dU, V, M.
   template <int Nb>

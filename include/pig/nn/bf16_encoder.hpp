@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "pig/kernels/bf16_dot.hpp"
+#include "pig/kernels/dispatch.hpp"
 #include "pig/nn/conv2d.hpp"
 #include "pig/nn/image_encoder.hpp"
 
@@ -55,8 +56,13 @@ struct Bf16ConvEncoder<ImageEncoder<float, Depth, Size, Cin, MinRes, Algo>> {
   static constexpr int num_stages = Enc::num_stages;
   template <int I>
   using Conv = typename Enc::template Stage<I>::Conv;
+  /// Stage I's form: the dispatch table's (kernels/dispatch.hpp,
+  /// Bf16ConvChoice), the float encoder's at batch 1.
   template <int I>
-  static constexpr bool winograd = Conv<I>::template winograd<1>;
+  using Choice = dispatch::Bf16ConvChoice<Enc::template Stage<I>::size, Enc::template Stage<I>::size,
+                                          Conv<I>::in_channels, Conv<I>::out_channels, Algo>;
+  template <int I>
+  static constexpr bool winograd = Choice<I>::winograd;
 
   /// Stage I's kernels: the (Cout x 16 Cin) kernel, or its 9 Winograd point kernels (Cout x 4 Cin).
   template <int I>
@@ -129,7 +135,7 @@ struct Bf16ConvEncoder<ImageEncoder<float, Depth, Size, Cin, MinRes, Algo>> {
   template <class X, class E, int B>
   static void forward(const typename Enc::Params& p, Data& d, const Eigen::MatrixBase<X>& img,
                       const Eigen::MatrixBase<E>& e_, typename Enc::template Workspace<B>& ws,
-                      Bf16DotKernel kernel = detail::bf16_dot_best()) {
+                      Bf16DotKernel kernel = dispatch::bf16_dot_kernel()) {
     static_assert(X::RowsAtCompileTime == Enc::in_size && E::RowsAtCompileTime == Enc::out_size,
                   "Bf16ConvEncoder::forward: img must have in_size rows and e out_size rows.");
     static_assert(X::ColsAtCompileTime == B && E::ColsAtCompileTime == B,

@@ -23,6 +23,7 @@
 #include <utility>
 
 #include "pig/kernels/bf16_matrix.hpp"
+#include "pig/kernels/dispatch.hpp"
 #include "pig/nn/dense.hpp"
 #include "pig/nn/gru.hpp"
 #include "pig/nn/mlp.hpp"
@@ -61,7 +62,7 @@ struct Bf16Packed<Dense<S, In, Out, Bias>> {
   template <class X, class Y>
   static void forward(const typename L::Params& p, const Data& d, const Eigen::MatrixBase<X>& x,
                       const Eigen::MatrixBase<Y>& y) {
-    d.w.product(x, y);
+    d.w.product(x, y, false, dispatch::simd_kernel());
     if constexpr (Bias) out(y).colwise() += p.b.map();
   }
   template <class X, class Y, int B>
@@ -87,8 +88,8 @@ struct Bf16Packed<Gru<S, Deter, In>> {
   static void forward(const typename L::Params& p, const Data& d, const Eigen::MatrixBase<H>& h,
                       const Eigen::MatrixBase<X>& x, const Eigen::MatrixBase<HN>& h_next,
                       typename L::template Cache<B>& c) {
-    d.wh.product(h, c.pre.map());
-    d.wx.product(x, c.pre.map(), true);
+    d.wh.product(h, c.pre.map(), false, dispatch::simd_kernel());
+    d.wx.product(x, c.pre.map(), true, dispatch::simd_kernel());
     L::forward_gates(p, h, h_next, c);
   }
 };

@@ -35,9 +35,10 @@
 /// im2col's sum, which on an AVX-512 CPU runs without the patch matrix
 /// (k4s2_direct.hpp: the same floats, faster). The 4-tile last
 /// stage at batch 1 pays only with its transformed kernel packed once and
-/// kept (kWinogradMinTiles below), as the agents and the controller do.
-/// ConvAlgo::Im2col and ConvAlgo::Winograd force one form (tests compare the
-/// two).
+/// kept, as the agents and the controller do. Every one of these choices is
+/// the dispatch table's (kernels/dispatch.hpp: Conv2D::Dispatch<B>, with the
+/// thresholds and their reasons). ConvAlgo::Im2col and ConvAlgo::Winograd
+/// force one form (tests compare the two).
 ///
 /// The forward product's left operand, the kernel (or its 9 Winograd point
 /// kernels), is packed for the GEMM kernel by prepare_forward
@@ -57,6 +58,7 @@
 #include <algorithm>
 #include <type_traits>
 
+#include "pig/kernels/dispatch.hpp"
 #include "pig/kernels/gemm.hpp"
 #include "pig/core/rng.hpp"
 #include "pig/core/tensor.hpp"
@@ -66,50 +68,30 @@
 
 namespace pig::nn {
 
-/// How a kernel-4, stride-2 layer does its arithmetic: Auto picks per layer
-/// shape and batch (Conv2D, ConvTranspose2D); the others force one form.
-enum class ConvAlgo { Auto, Im2col, Winograd };
+// ConvAlgo (Auto, Im2col, Winograd) is declared with the dispatch table
+// (kernels/dispatch.hpp), which makes Auto's choice.
 
 namespace detail {
 
-/// Target size of one im2col block: about half of a 1 MiB L2, so the patch
-/// matrix and the GEMM's packed panels stay in cache together.
-inline constexpr int kPatchBytes = 512 * 1024;
-
-/// Images per batch block for a patch matrix of `per_image` scalars per image.
-template <class S>
-constexpr int block_images(int per_image, int batch) {
-  const int n = kPatchBytes / (per_image * static_cast<int>(sizeof(S)));
-  return n < 1 ? 1 : (n > batch ? batch : n);
-}
-
-/// The arithmetic form of a kernel-4, stride-2 layer for a call over B
-/// images, shared by Conv2D and ConvTranspose2D (which runs its Winograd form
-/// as the adjoint of a Conv2D): whether the Winograd form runs, how many images
-/// one scratch block holds, and that block's scratch. Wino is the layer's
-/// WinogradK4S2; K x P is one image's patch matrix (Conv2D's im2col of its
-/// input, ConvTranspose2D's patch-space output before col2im).
-template <class S, class Wino, ConvAlgo Algo, int K, int P, int MinTiles>
+/// The arithmetic form of a kernel-4, stride-2 layer of kind Kind for a call
+/// over B images, shared by Conv2D and ConvTranspose2D (which runs its
+/// Winograd form as the adjoint of a Conv2D): whether the Winograd form runs
+/// and how many images one scratch block holds, both the dispatch table's
+/// (dispatch::K4S2Choice), and that block's scratch. Wino is the layer's
+/// WinogradK4S2.
+template <class S, class Wino, dispatch::ConvKind Kind, int H, int W, int Cin, int Cout, ConvAlgo Algo>
 struct ConvForm {
+  /// The table's entry for a call over B images.
   template <int B>
-  static constexpr bool winograd =
-      Algo == ConvAlgo::Winograd || (Algo == ConvAlgo::Auto && Wino::template pays<B, MinTiles>);
-
- private:
-  // if constexpr: a shape the Winograd form does not apply to has no tiles,
-  // and its block size (a division by the per-image scratch) must not be computed.
+  using Choice = dispatch::K4S2Choice<S, Kind, H, W, Cin, Cout, B, Algo>;
   template <int B>
-  static constexpr int block_for() {
-    if constexpr (winograd<B>)
-      return block_images<S>(Wino::v_per_image + Wino::m_per_image, B);
-    else
-      return block_images<S>(K * P, B);
-  }
-
- public:
+  static constexpr bool winograd = Choice<B>::winograd;
   /// Images per scratch block for a batch of B.
   template <int B>
-  static constexpr int block = block_for<B>();
+  static constexpr int block = Choice<B>::block;
+  /// One image's patch matrix, K x P (Conv2D's im2col of its input,
+  /// ConvTranspose2D's patch-space output before col2im).
+  static constexpr int K = Choice<1>::K, P = Choice<1>::P;
 
   /// The im2col form's scratch: one block's patch matrix.
   template <int B>
@@ -271,20 +253,15 @@ struct Conv2D {
   static constexpr int in_channels = Cin, out_channels = Cout;
 
  private:
-  /// Auto's least tile count for the Winograd form: 4, the encoder's
-  /// 8x8x64 -> 128 stage at batch 1. The deployed policy's batch-1 callers
-  /// pack its kernels once per parameter change, not per call (the agents'
-  /// act() once per update, the trainer's evaluation once per evaluation,
-  /// deploy::Controller once per load), and there the Winograd form is faster
-  /// at 16 tiles and at 4 (BM_Conv/enc{2,3}_.../forward1_packed;
-  /// docs/perf-log.md, "kernels packed once"). A caller that packs on every
-  /// call (Policy::act, Scaffolder's exploration policy) pays the kernel
-  /// transform each time, which at 4 tiles makes the form slower than im2col.
-  static constexpr int kWinogradMinTiles = 4;
-  using Form = detail::ConvForm<S, Wino, Algo, K, P, kWinogradMinTiles>;
+  using Form = detail::ConvForm<S, Wino, dispatch::ConvKind::Conv2D, H, W, Cin, Cout, Algo>;
 
  public:
-  /// Whether a batch of B runs in the Winograd form.
+  /// The dispatch table's entry for a call over B images (kernels/dispatch.hpp):
+  /// the form, the reason, and what runs on this CPU. The members below are its.
+  template <int B>
+  using Dispatch = typename Form::template Choice<B>;
+  /// Whether a batch of B runs in the Winograd form (for Auto: 4x4 stride 2,
+  /// H and W multiples of 4, Cin >= 8 and at least 4 output tiles per call).
   template <int B>
   static constexpr bool winograd = Form::template winograd<B>;
   /// Images per scratch block for a batch of B.
@@ -310,13 +287,13 @@ struct Conv2D {
   /// encoder's first stage) whose kernel is packed in sgemm's panels. It works
   /// in the patch scratch, which it fits.
   using Direct = detail::K4S2Direct<H, W, Cin, Cout>;
+  /// Whether a batch of B runs the direct form where the CPU has AVX-512F.
   template <int B>
-  static constexpr bool direct = std::is_same_v<S, float> && !winograd<B> && Direct::applies &&
-                                 KernelPack<B>::blocked && Direct::scratch_size <= K * P * block<B>;
+  static constexpr bool direct = Dispatch<B>::direct;
   /// Whether the direct form can also hand a following ChannelNorm its
   /// statistics (forward_direct_stats): 16 output channels.
   template <int B>
-  static constexpr bool direct_stats = direct<B> && Direct::stats_applies;
+  static constexpr bool direct_stats = Dispatch<B>::direct_stats;
   /// The forward's packed kernel: KernelPack, or the 9 Winograd point kernels.
   template <int B>
   static constexpr int packed_kernel_size() {
@@ -403,7 +380,7 @@ struct Conv2D {
   static bool forward_direct(const Eigen::MatrixBase<X>& x, S shift, const Eigen::MatrixBase<Y>& y, Cache<CB>& c) {
     check_shapes<X, Y>();
     if constexpr (direct<CB>) {
-      if (Direct::available()) {
+      if (Dispatch<CB>::runs() == dispatch::ConvForm::Direct) {
         run_direct<false>(x, shift, y, c, nullptr, nullptr, S(0));
         return true;
       }
@@ -422,7 +399,7 @@ struct Conv2D {
                                    Cache<CB>& c, S eps, S* mu, S* rstd) {
     check_shapes<X, Y>();
     if constexpr (direct_stats<CB>) {
-      if (Direct::stats_available()) {
+      if (Dispatch<CB>::template stats_run<detail::Stats16>()) {
         run_direct<true>(x, shift, y, c, mu, rstd, eps);
         return true;
       }

@@ -31,6 +31,8 @@
 /// transforms backwards: forward is Conv2D's input gradient, the input
 /// gradient is Conv2D's forward, and the kernel gradients coincide
 /// (winograd_k4s2.hpp). The decoder's last stage (3 channels) stays on im2col.
+/// The choice and its thresholds are the dispatch table's
+/// (kernels/dispatch.hpp: ConvTranspose2D::Dispatch<B>).
 ///
 /// Follows the contract of layer.hpp; Cache<B> and Workspace<B> are the Q
 /// scratch of one batch block, or the Winograd transforms (forward,
@@ -67,14 +69,12 @@ struct ConvTranspose2D {
   static constexpr bool has_bias = Bias;
 
  private:
-  /// Auto's least tile count for the Winograd form: 64. Below it the
-  /// transposed kernel, read with a stride, makes the form slower (several
-  /// times slower than im2col on the decoder's 4x4x128 -> 64 stage at batch 1:
-  /// docs/perf-log.md, "Winograd convolutions").
-  static constexpr int kWinogradMinTiles = 64;
-  using Form = detail::ConvForm<S, Wino, Algo, K, P, kWinogradMinTiles>;
+  using Form = detail::ConvForm<S, Wino, dispatch::ConvKind::ConvTranspose2D, H, W, Cin, Cout, Algo>;
 
  public:
+  /// The dispatch table's entry for a call over B images (kernels/dispatch.hpp).
+  template <int B>
+  using Dispatch = typename Form::template Choice<B>;
   /// Whether a batch of B runs in the Winograd form.
   template <int B>
   static constexpr bool winograd = Form::template winograd<B>;

@@ -113,9 +113,10 @@ struct ImageEncoder {
     static constexpr bool normed = true;
     static constexpr bool last = I + 1 == num_stages;
     /// Whether the conv hands the norm its statistics at batch B (Conv2D::
-    /// forward_direct_stats): the first stage, in the direct form, at 16 channels.
+    /// forward_direct_stats): the first stage, where the dispatch table puts
+    /// the direct form with its statistics (16 channels; kernels/dispatch.hpp).
     template <int B>
-    static constexpr bool fused_stats = I == 0 && Conv::template direct_stats<B>;
+    static constexpr bool fused_stats = I == 0 && Conv::template Dispatch<B>::direct_stats;
   };
 
   /// Parameters (or, with Grad, gradients) of stage I: conv.w, norm.scale, norm.bias.
