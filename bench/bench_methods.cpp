@@ -26,6 +26,7 @@
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
+#include <map>
 #include <memory>
 #include <string>
 
@@ -33,6 +34,7 @@
 #include "model_flops.hpp"
 #include "pig/agent/actor_critic.hpp"
 #include "pig/agent/scaffolder.hpp"
+#include "pig/core/thread_pool.hpp"
 #include "pig/deploy/controller.hpp"
 #include "pig/model/image_codec.hpp"
 #include "pig/model/privileged_world_model.hpp"
@@ -118,16 +120,32 @@ Rig<WM>& rig() {
   return *r;
 }
 
+/// The pool of `threads` threads the update runs on (core/thread_pool.hpp),
+/// made once per count; its workers' packing buffers are allocated here,
+/// before any timed iteration.
+pig::ThreadPool& pool_of(int threads) {
+  static std::map<int, std::unique_ptr<pig::ThreadPool>> pools;
+  auto& p = pools[threads];
+  if (!p) {
+    p = std::make_unique<pig::ThreadPool>(threads);
+    pig::ParallelScope scope(p.get());
+    pig::warm_up_gemm<float>();
+  }
+  return *p;
+}
+
 template <class WM>
-void wm_train(benchmark::State& state, double flops) {
+void wm_train(benchmark::State& state, double flops, int threads = 1) {
   auto& r = rig<WM>();
+  pig::ParallelScope scope(&pool_of(threads));
   pig::bench::run(
       state, flops, [&] { benchmark::DoNotOptimize(r.wm_step()); }, r.wm_warm ? 0 : 1);
   r.wm_warm = true;
 }
 template <class WM>
-void ac_train(benchmark::State& state, double flops) {
+void ac_train(benchmark::State& state, double flops, int threads = 1) {
   auto& r = rig<WM>();
+  pig::ParallelScope scope(&pool_of(threads));
   pig::bench::run(
       state, flops,
       [&] {
@@ -139,23 +157,45 @@ void ac_train(benchmark::State& state, double flops) {
   r.ac_warm = true;
 }
 
-void BM_WM_SD(benchmark::State& s) { wm_train<SD>(s, F::privileged_wm_flops(false, false, false)); }
-void BM_WM_PIG(benchmark::State& s) { wm_train<PIG>(s, F::privileged_wm_flops(true, true, true)); }
+// Their argument: the threads of the pool (threads:N).
+void BM_WM_SD(benchmark::State& s) { wm_train<SD>(s, F::privileged_wm_flops(false, false, false), int(s.range(0))); }
+void BM_WM_PIG(benchmark::State& s) { wm_train<PIG>(s, F::privileged_wm_flops(true, true, true), int(s.range(0))); }
 void BM_WM_NoRep(benchmark::State& s) { wm_train<NoRep>(s, F::privileged_wm_flops(true, false, true)); }
 void BM_WM_Informed(benchmark::State& s) { wm_train<Informed>(s, F::privileged_wm_flops(false, false, true)); }
-BENCHMARK(BM_WM_SD)->Name("BM_WorldModelTrain/Small/safedreamer")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_WM_PIG)->Name("BM_WorldModelTrain/Small/pigdreamer")->Unit(benchmark::kMillisecond);
+// threads:N: the update's products split over a pool of N threads (the same floats).
+BENCHMARK(BM_WM_SD)
+    ->Name("BM_WorldModelTrain/Small/safedreamer")
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WM_PIG)
+    ->Name("BM_WorldModelTrain/Small/pigdreamer")
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WM_NoRep)->Name("BM_WorldModelTrain/Small/pig_norep")->Unit(benchmark::kMillisecond);
 void BM_WM_Scaff(benchmark::State& s) { wm_train<Scaff>(s, F::privileged_wm_flops(true, false, true, true)); }
 BENCHMARK(BM_WM_Informed)->Name("BM_WorldModelTrain/Small/informed_dreamer")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WM_Scaff)->Name("BM_WorldModelTrain/Small/scaffolder")->Unit(benchmark::kMillisecond);
 
-void BM_AC_SD(benchmark::State& s) { ac_train<SD>(s, F::imagination_ac_flops(F::kF, 1)); }
-void BM_AC_PIG(benchmark::State& s) { ac_train<PIG>(s, F::imagination_ac_flops(2 * F::kF, 2)); }
+void BM_AC_SD(benchmark::State& s) { ac_train<SD>(s, F::imagination_ac_flops(F::kF, 1), int(s.range(0))); }
+void BM_AC_PIG(benchmark::State& s) { ac_train<PIG>(s, F::imagination_ac_flops(2 * F::kF, 2), int(s.range(0))); }
 void BM_AC_NoRep(benchmark::State& s) { ac_train<NoRep>(s, F::imagination_ac_flops(2 * F::kF, 2)); }
 void BM_AC_Informed(benchmark::State& s) { ac_train<Informed>(s, F::imagination_ac_flops(F::kF, 1)); }
-BENCHMARK(BM_AC_SD)->Name("BM_ActorCriticTrain/Small/safedreamer")->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_AC_PIG)->Name("BM_ActorCriticTrain/Small/pigdreamer")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_AC_SD)
+    ->Name("BM_ActorCriticTrain/Small/safedreamer")
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_AC_PIG)
+    ->Name("BM_ActorCriticTrain/Small/pigdreamer")
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_AC_NoRep)->Name("BM_ActorCriticTrain/Small/pig_norep")->Unit(benchmark::kMillisecond);
 void BM_AC_Scaff(benchmark::State& s) {
   ac_train<Scaff>(s, F::imagination_ac_flops(2 * F::kF, 2, F::kF, F::nli_step_macs()) +

@@ -13,6 +13,7 @@
 #include "pig/kernels/simd.hpp"
 #include "pig/core/tensor.hpp"
 #include "pig/core/tensor_set.hpp"
+#include "pig/core/thread_pool.hpp"
 
 #include "pig/nn/activations.hpp"
 #include "pig/kernels/bf16_dot.hpp"

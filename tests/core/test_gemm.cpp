@@ -6,9 +6,11 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <memory>
+#include <thread>
 #include <vector>
 
 #include "alloc_counter.hpp"
@@ -338,6 +340,88 @@ TEST_CASE("sgemm: every kernel gives the floats of the documented sum, bit for b
         differ += s != c[j * m + i];
       }
     CHECK(differ > 0);
+  }
+}
+
+TEST_CASE("sgemm: split over a pool of 2 and 3 threads, the serial floats bit for bit, no allocation once warm") {
+  // Shapes over kSgemmParallelMacs: tile counts that divide the threads evenly
+  // and not, a column count past the last whole tile, transposed operands,
+  // overwrite, several row and depth blocks, and A packed once (PackedLhs).
+  struct Shape {
+    int m, n, k;
+    bool ta, tb;
+  };
+  const Shape shapes[] = {{256, 300, 300, false, false}, {300, 1024, 64, true, false},
+                          {97, 611, 513, false, true},   {530, 25, 700, true, true}};
+  for (const Shape& sh : shapes) {
+    CAPTURE(sh.m);
+    CAPTURE(sh.n);
+    CAPTURE(sh.k);
+    REQUIRE(std::ptrdiff_t(sh.m) * sh.n * sh.k >= pig::detail::kSgemmParallelMacs);
+    pig::Rng rng(sh.m + sh.n + sh.k);
+    std::vector<float> a(std::size_t(sh.m) * sh.k), b(std::size_t(sh.k) * sh.n), c0(std::size_t(sh.m) * sh.n);
+    for (float& x : a) x = static_cast<float>(rng.normal());
+    for (float& x : b) x = static_cast<float>(rng.normal());
+    for (float& x : c0) x = static_cast<float>(rng.normal());
+    const pig::detail::SgemmOperand av = sh.ta ? pig::detail::SgemmOperand{a.data(), sh.k, 1}
+                                               : pig::detail::SgemmOperand{a.data(), 1, sh.m};
+    const pig::detail::SgemmOperand bv = sh.tb ? pig::detail::SgemmOperand{b.data(), sh.n, 1}
+                                               : pig::detail::SgemmOperand{b.data(), 1, sh.k};
+    // The kernels read packed panels with aligned loads, as PackedLhs lays them out.
+    const std::size_t packed_bytes = sizeof(float) * std::size_t(pig::detail::sgemm_packed_a_size(sh.m, sh.k));
+    std::unique_ptr<float, decltype(&std::free)> packed(
+        static_cast<float*>(std::aligned_alloc(pig::kTensorAlignBytes, packed_bytes)), &std::free);
+    REQUIRE(packed);
+    pig::detail::sgemm_pack_a(packed.get(), av, 0, 0, sh.m, sh.k);
+    auto product = [&](bool overwrite) {
+      std::vector<float> c = c0;
+      pig::detail::sgemm(sh.m, sh.n, sh.k, av, bv, c.data(), sh.m, 0.75f, nullptr, pig::simd_best(), overwrite);
+      return c;
+    };
+    const std::vector<float> serial = product(false), serial0 = product(true);
+    for (int threads : {2, 3}) {
+      CAPTURE(threads);
+      pig::ThreadPool pool(threads);
+      pig::ParallelScope scope(&pool);
+      pig::warm_up_gemm<float>();
+      std::vector<float> c = c0, w(c0.size(), std::numeric_limits<float>::quiet_NaN()), p = c0;
+      {
+        pig::test::AllocScope allocs;
+        pig::detail::sgemm(sh.m, sh.n, sh.k, av, bv, c.data(), sh.m, 0.75f);
+        pig::detail::sgemm(sh.m, sh.n, sh.k, av, bv, w.data(), sh.m, 0.75f, nullptr, pig::simd_best(), true);
+        pig::detail::sgemm(sh.m, sh.n, sh.k, av, bv, p.data(), sh.m, 0.75f, packed.get());
+        CHECK(allocs.count() == 0);
+      }
+      CHECK(std::memcmp(c.data(), serial.data(), sizeof(float) * c.size()) == 0);
+      CHECK(std::memcmp(w.data(), serial0.data(), sizeof(float) * w.size()) == 0);
+      CHECK(std::memcmp(p.data(), serial.data(), sizeof(float) * p.size()) == 0);
+    }
+  }
+}
+
+TEST_CASE("thread pool: task i runs on thread i % size, every task once, a task's exception reaches the caller") {
+  for (int threads : {1, 2, 3}) {
+    CAPTURE(threads);
+    pig::ThreadPool pool(threads);
+    std::vector<std::thread::id> ran(7);
+    std::vector<int> times(7, 0);
+    auto record = [&](int i) {
+      ran[std::size_t(i)] = std::this_thread::get_id();
+      ++times[std::size_t(i)];
+    };
+    pool.parallel_for(7, record);
+    for (int i = 0; i < 7; ++i) {
+      CHECK(times[std::size_t(i)] == 1);
+      CHECK(ran[std::size_t(i)] == ran[std::size_t(i % threads)]);
+    }
+    CHECK(ran[0] == std::this_thread::get_id());
+    for (int i = 1; i < threads; ++i) CHECK(ran[std::size_t(i)] != ran[0]);
+    auto fail = [](int i) {
+      if (i == 4) throw pig::Error("task 4");
+    };
+    CHECK_THROWS_WITH_AS(pool.parallel_for(6, fail), "task 4", pig::Error);
+    pool.parallel_for(7, record);  // still usable after a failed run
+    for (int i = 0; i < 7; ++i) CHECK(times[std::size_t(i)] == 2);
   }
 }
 

@@ -6,10 +6,9 @@
 ///
 /// Header-only, every translation unit that multiplies compiles the kernels'
 /// definitions (kernels/*_impl.hpp) as inline functions. That is cheap with
-/// optimisation alone, but under AddressSanitizer the AVX-512 tiles of
-/// sgemm cost about 30 s of compile per translation unit on the project's
-/// machine, against 1 s for the rest of a unit that only multiplies: the
-/// instrumented unrolled register tiles. The compiled mode declares the
+/// optimisation alone, but under AddressSanitizer the instrumented, unrolled
+/// AVX-512 register tiles of sgemm take many times the compile of the rest
+/// of a unit that only multiplies (docs/perf-log.md). The compiled mode declares the
 /// kernels here and defines them once, in src/pig_compiled.cpp, which the
 /// CMake target pig::compiled builds and links (its users get PIG_COMPILED=1
 /// as a compile definition). Both modes run the same code, so they give the

@@ -60,6 +60,10 @@ static_assert(kSgemmMc % kSgemmMr == 0, "sgemm's row block must hold whole panel
 /// Tiles of at most this many columns run two panels at once in AVX-512
 /// (4 x 6 accumulators, four A vectors and a broadcast fit the 32 registers).
 inline constexpr int kSgemmNarrow = 6;
+/// Products of at least this many multiply-adds split over the pool of a
+/// ParallelScope (core/thread_pool.hpp); below it, waking the workers costs
+/// more than the split saves. A speed knob only: the floats are the same.
+inline constexpr std::ptrdiff_t kSgemmParallelMacs = std::ptrdiff_t(1) << 22;
 
 /// A strided view of a matrix operand: element (r, c) at p[r * rs + c * cs].
 struct SgemmOperand {
@@ -78,6 +82,9 @@ PIG_KERNEL_FN void sgemm_pack_a(float* dst, const SgemmOperand& a, std::ptrdiff_
 /// read where it lies (row- or column-major).
 /// `packed_a`, when given, is A already packed by sgemm_pack_a over all its
 /// rows and its whole depth (PackedLhs), and A is not read.
+/// Under a ParallelScope (core/thread_pool.hpp) a product of at least
+/// kSgemmParallelMacs multiply-adds splits C by columns over the scope's pool:
+/// the same floats for any thread count.
 /// `overwrite`: C's prior contents are not read (NaNs included) but taken as
 /// +0, the floats of zeroing C first and accumulating (gemm's beta = 0), at
 /// no pass over C: the first depth block's tiles write fma(alpha, s, +0).
@@ -95,7 +102,8 @@ PIG_KERNEL_FN void sgemv(std::ptrdiff_t m, std::ptrdiff_t k, const float* a, std
                          std::ptrdiff_t xs, float* y, float alpha, SgemmKernel kernel = simd_best());
 
 /// Allocates this thread's packing buffer of sgemm() now rather than at its
-/// first product (pig::warm_up_gemm), so that nothing allocates later.
+/// first product (pig::warm_up_gemm), and those of every thread of the pool a
+/// ParallelScope lent this thread, so that nothing allocates later.
 PIG_KERNEL_FN void sgemm_warm_up();
 
 /// Floats of A (m x k) packed whole by sgemm_pack_a: rows rounded up to panels.

@@ -15,6 +15,7 @@
 
 #include "pig/core/config.hpp"
 #include "pig/core/error.hpp"
+#include "pig/core/thread_pool.hpp"
 #include "pig/kernels/sgemm.hpp"
 
 namespace pig {
@@ -245,15 +246,10 @@ class SgemmScratch {
   float* a_;
 };
 
-PIG_KERNEL_FN void sgemm(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const SgemmOperand& a,
+/// sgemm() on the calling thread alone.
+inline void sgemm_serial(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const SgemmOperand& a,
                          const SgemmOperand& b, float* c, std::ptrdiff_t ldc, float alpha, const float* packed_a,
                          SgemmKernel kernel, bool overwrite) {
-  PIG_CHECK(kernel == simd_best() || simd_available(kernel), "sgemm: this CPU lacks the requested kernel");
-  if (overwrite && k == 0) {
-    for (std::ptrdiff_t j = 0; j < n; ++j)
-      for (std::ptrdiff_t i = 0; i < m; ++i) c[j * ldc + i] = 0.0f;
-    return;
-  }
   SgemmScratch& s = SgemmScratch::get();
   for (std::ptrdiff_t pc = 0; pc < k; pc += kSgemmKc) {
     const std::ptrdiff_t kc = std::min(kSgemmKc, k - pc);
@@ -273,7 +269,59 @@ PIG_KERNEL_FN void sgemm(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, c
   }
 }
 
-PIG_KERNEL_FN void sgemm_warm_up() { (void)SgemmScratch::get(); }
+/// One column slice of a product that sgemm() splits over a ThreadPool.
+struct SgemmSplit {
+  std::ptrdiff_t m, n, k;
+  SgemmOperand a, b;
+  float* c;
+  std::ptrdiff_t ldc;
+  float alpha;
+  const float* packed_a;
+  SgemmKernel kernel;
+  bool overwrite;
+  std::ptrdiff_t chunk;  ///< columns per slice, a multiple of kSgemmNr
+
+  static void run(void* ctx, int t) {
+    const SgemmSplit& p = *static_cast<const SgemmSplit*>(ctx);
+    const std::ptrdiff_t j0 = t * p.chunk, cols = std::min(p.chunk, p.n - j0);
+    sgemm_serial(p.m, cols, p.k, p.a, SgemmOperand{p.b.at(0, j0), p.b.rs, p.b.cs}, p.c + j0 * p.ldc, p.ldc, p.alpha,
+                 p.packed_a, p.kernel, p.overwrite);
+  }
+};
+
+PIG_KERNEL_FN void sgemm(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const SgemmOperand& a,
+                         const SgemmOperand& b, float* c, std::ptrdiff_t ldc, float alpha, const float* packed_a,
+                         SgemmKernel kernel, bool overwrite) {
+  PIG_CHECK(kernel == simd_best() || simd_available(kernel), "sgemm: this CPU lacks the requested kernel");
+  if (overwrite && k == 0) {
+    for (std::ptrdiff_t j = 0; j < n; ++j)
+      for (std::ptrdiff_t i = 0; i < m; ++i) c[j * ldc + i] = 0.0f;
+    return;
+  }
+  // Split C by columns over the pool a ParallelScope lent this thread: every
+  // entry keeps its sum (the file comment), so the floats do not depend on the
+  // thread count; each slice packs the A blocks it needs into its own thread's
+  // scratch, which costs m * k copies per slice against m * k * n / threads
+  // multiply-adds.
+  ThreadPool* pool = current_pool();
+  const std::ptrdiff_t tiles = (n + kSgemmNr - 1) / kSgemmNr;
+  if (pool != nullptr && pool->size() > 1 && tiles >= 2 && m * n * k >= kSgemmParallelMacs) {
+    const std::ptrdiff_t slices = std::min<std::ptrdiff_t>(pool->size(), tiles);
+    SgemmSplit split{m, n, k, a, b, c, ldc, alpha, packed_a, kernel, overwrite,
+                     (tiles + slices - 1) / slices * kSgemmNr};
+    pool->run(static_cast<int>((n + split.chunk - 1) / split.chunk), &SgemmSplit::run, &split);
+    return;
+  }
+  sgemm_serial(m, n, k, a, b, c, ldc, alpha, packed_a, kernel, overwrite);
+}
+
+PIG_KERNEL_FN void sgemm_warm_up() {
+  // Every thread of a lent pool packs into its own scratch: allocate them all now.
+  if (ThreadPool* pool = current_pool(); pool != nullptr && pool->size() > 1)
+    pool->run(pool->size(), [](void*, int) { (void)SgemmScratch::get(); }, nullptr);
+  else
+    (void)SgemmScratch::get();
+}
 
 /// Rows of y one AVX-512 matrix-vector pass sums: sixteen 16-float vectors,
 /// so that a 256-row weight matrix streams from memory column after
