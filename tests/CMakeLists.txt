@@ -28,6 +28,10 @@ set(PIG_TEST_AREAS "core;kernels;nn;conv;compose;dist;model;agent;train;pig;env;
 # file: a unity unit would merge the files' anonymous namespaces. Empty by default, so
 # that a developer's edit of one test file recompiles that file only.
 set(PIG_TEST_UNITY_AREAS "" CACHE STRING "test areas compiled as one unity translation unit each")
+option(PIG_TEST_SHIPPED_FLAGS "build the tests with the flags of our shipped binaries (-O3 -march=native) instead of -O1" OFF)
+if(PIG_TEST_SHIPPED_FLAGS AND PIG_SANITIZE)
+  message(FATAL_ERROR "PIG_TEST_SHIPPED_FLAGS and PIG_SANITIZE exclude each other: the sanitizer tree builds at -O1")
+endif()
 
 function(pig_test_area area)
   if(NOT area IN_LIST PIG_TEST_AREAS)
@@ -45,7 +49,14 @@ function(pig_test_area area)
   # instantiation on 2 cores) is not, and -O1 compiles about a third faster than -O2;
   # it is also the usual ASan level. -ffp-contract=off keeps results independent of
   # FMA contraction decisions (Box2D does the same for determinism).
-  target_compile_options(${exe} PRIVATE -O1 -ffp-contract=off ${PIG_SAN_FLAGS})
+  # PIG_TEST_SHIPPED_FLAGS instead builds them as our binaries ship (pig_fast:
+  # -O3 -march=native under PIG_NATIVE, the compiler's own FP contraction), so that
+  # the bit-equality and determinism tests check the configuration users run.
+  if(PIG_TEST_SHIPPED_FLAGS)
+    target_link_libraries(${exe} PRIVATE pig_fast)
+  else()
+    target_compile_options(${exe} PRIVATE -O1 -ffp-contract=off ${PIG_SAN_FLAGS})
+  endif()
   target_link_options(${exe} PRIVATE ${PIG_SAN_FLAGS})
   target_compile_definitions(${exe} PRIVATE PIG_TEST_DATA_DIR="${CMAKE_CURRENT_BINARY_DIR}/data_${area}")
   if(area IN_LIST PIG_TEST_UNITY_AREAS)

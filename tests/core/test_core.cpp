@@ -76,6 +76,22 @@ TEST_CASE("tensor set: moving a Bound keeps the views valid") {
   CHECK(q.set.s.data == q.buffer.data() + q.buffer.tensors()[6].offset);
 }
 
+TEST_CASE("tensor: checked mode refuses an index outside the shape (an overrun ASan cannot see)") {
+  pig::Bound<Outer> p;
+  auto& w = p.set.blocks[0].w;  // 3 x 5, the next tensor's slice right after it in the buffer
+  w(2, 4) = 1.0f;
+  CHECK(w.col(4)(2) == 1.0f);
+#if PIG_CHECKED_TENSORS
+  CHECK_THROWS_AS(w(3, 0), pig::Error);  // row 3 of column 0 is still inside w's slice
+  CHECK_THROWS_AS(w(0, 5), pig::Error);  // column 5 is the next tensor's memory
+  CHECK_THROWS_AS(w(-1, 0), pig::Error);
+  CHECK_THROWS_AS(w.col(5), pig::Error);
+  CHECK_THROWS_WITH_AS(w(0, 5), "Tensor<3, 5>: index (0, 5) out of range", pig::Error);
+#else
+  MESSAGE("PIG_CHECKED_TENSORS is off in this build (NDEBUG): the index checks are not compiled");
+#endif
+}
+
 TEST_CASE("rng: same seed same stream, different seeds differ, state round trip") {
   pig::Rng a(42), b(42), c(43);
   std::vector<std::uint64_t> va, vb, vc;

@@ -16,6 +16,21 @@
 #include <type_traits>
 
 #include "pig/core/config.hpp"
+#include "pig/core/error.hpp"
+
+/// PIG_CHECKED_TENSORS=1: Tensor's element and column accessors check their
+/// indices and throw pig::Error on an index outside the shape. Every tensor of
+/// a model lives in one shared buffer (tensor_set.hpp), so an overrun from one
+/// tensor into the next stays inside the allocation, where AddressSanitizer
+/// cannot see it; this check can. On by default where assertions are (no
+/// NDEBUG), as Eigen's own index checks of the fixed-size maps are.
+#ifndef PIG_CHECKED_TENSORS
+#ifdef NDEBUG
+#define PIG_CHECKED_TENSORS 0
+#else
+#define PIG_CHECKED_TENSORS 1
+#endif
+#endif
 
 namespace pig {
 
@@ -44,10 +59,25 @@ struct Tensor {
   ConstFlatMap flat() const { return ConstFlatMap(data); }
   /// Column c as an (R x 1) map: one sample of a batch, or one time step.
   Eigen::Map<Eigen::Matrix<S, R, 1>, Eigen::AlignedMax> col(int c) {
+    check(0, c);
     return Eigen::Map<Eigen::Matrix<S, R, 1>, Eigen::AlignedMax>(data + static_cast<std::ptrdiff_t>(c) * R);
   }
-  S& operator()(int r, int c = 0) { return data[static_cast<std::ptrdiff_t>(c) * R + r]; }
-  const S& operator()(int r, int c = 0) const { return data[static_cast<std::ptrdiff_t>(c) * R + r]; }
+  S& operator()(int r, int c = 0) {
+    check(r, c);
+    return data[static_cast<std::ptrdiff_t>(c) * R + r];
+  }
+  const S& operator()(int r, int c = 0) const {
+    check(r, c);
+    return data[static_cast<std::ptrdiff_t>(c) * R + r];
+  }
+
+ private:
+  static void check([[maybe_unused]] int r, [[maybe_unused]] int c) {
+#if PIG_CHECKED_TENSORS
+    if (r < 0 || r >= R || c < 0 || c >= C)
+      detail::raise("Tensor<", R, ", ", C, ">: index (", r, ", ", c, ") out of range");
+#endif
+  }
 };
 
 template <class T>
