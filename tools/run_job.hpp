@@ -72,7 +72,7 @@ int train_with(const TrainOptions& o) {
   Tr tr(c);  // validates the task's layout against the model before DIR is touched
   train::prepare_run_dir(c, Agent::WM::BT, o.resume);
   if (o.resume) tr.resume();
-  append_segment(c.out, tr.env_steps(), tr.updates(), o.resume);
+  append_segment(c.out, tr.env_steps(), tr.updates(), o.resume, c.threads);
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
   const std::int64_t start_steps = tr.env_steps();
@@ -86,9 +86,9 @@ int train_with(const TrainOptions& o) {
   std::deque<std::pair<Clock::time_point, std::int64_t>> window{{t0, start_steps}};
   bool in_prefill = true;
   const bool live = !o.quiet;
-  std::fprintf(stderr, "pig train: %s on %s, preset %s, obs %s, %lld env steps, seed %llu -> %s%s\n", c.method.c_str(),
-               c.task.c_str(), c.preset.c_str(), c.obs.c_str(), static_cast<long long>(c.steps),
-               static_cast<unsigned long long>(c.seed), c.out.c_str(),
+  std::fprintf(stderr, "pig train: %s on %s, preset %s, obs %s, %lld env steps, seed %llu, %d thread%s -> %s%s\n",
+               c.method.c_str(), c.task.c_str(), c.preset.c_str(), c.obs.c_str(), static_cast<long long>(c.steps),
+               static_cast<unsigned long long>(c.seed), c.threads, c.threads == 1 ? "" : "s", c.out.c_str(),
                o.resume ? (" (resumed at " + std::to_string(start_steps) + ")").c_str() : "");
   // The record layout (trainer.hpp): the task's vectors, zero-padded to the record's.
   if (ObsKind::vec_size > 0)
@@ -118,10 +118,11 @@ int train_with(const TrainOptions& o) {
     if (rate > 0) std::snprintf(rate_text, sizeof rate_text, "%.1f", rate);
     char ep[96] = "no episode yet";
     if (p.has_episode) std::snprintf(ep, sizeof ep, "last ep return %.2f cost %.0f", p.last_return, p.last_cost);
-    std::fprintf(stderr, "%s  %lld/%lld env steps %5.1f%%  %s steps/s  ETA %s  %s%lld updates  %s  lambda %.3g%s",
+    std::fprintf(stderr,
+                 "%s  %lld/%lld env steps %5.1f%%  %s steps/s  ETA %s  %s%lld updates  %s  lambda %.3g  threads %d%s",
                  terminal ? "\r" : "", static_cast<long long>(p.env_steps), static_cast<long long>(p.total_steps),
                  100.0 * double(p.env_steps) / double(p.total_steps), rate_text, clock_text(eta).c_str(),
-                 p.prefilling ? "prefill  " : "", static_cast<long long>(p.updates), ep, p.lambda,
+                 p.prefilling ? "prefill  " : "", static_cast<long long>(p.updates), ep, p.lambda, c.threads,
                  terminal ? "   " : "\n");
     std::fflush(stderr);
   };
@@ -234,28 +235,30 @@ inline NotCompiled not_compiled(const std::string& method, const std::string& pr
   return NotCompiled(msg);
 }
 
-/// What run_privileged_pixels<AgentT, WithTiny, WithPaper> carries.
-template <bool WithTiny, bool WithPaper>
+/// What run_privileged_pixels<AgentT, WithSmall, WithTiny, WithPaper> carries.
+template <bool WithSmall, bool WithTiny, bool WithPaper>
 std::string privileged_pixels_carried() {
-  return carried_list({PIG_CLI_TINY_ONLY ? "" : "small pixels", WithTiny ? "tiny pixels" : "",
-                       WithPaper ? "paper pixels" : ""});
+  return carried_list(
+      {WithSmall ? "small pixels" : "", WithTiny ? "tiny pixels" : "", WithPaper ? "paper pixels" : ""});
 }
 
 /// The runner of a privileged method on pixels: its agent template takes
 /// (Cfg, CodecT, PrivN) (PigDreamer, Scaffolder, ...); the Small preset is
-/// compiled unless PIG_CLI_TINY_ONLY, the Tiny one when `WithTiny`
-/// (PIG_CLI_WITH_TINY_<NAME>), the Paper one when `WithPaper` (PIG_CLI_WITH_PAPER_<NAME>).
-template <template <class, template <class, int> class, int> class AgentT, bool WithTiny, bool WithPaper>
+/// compiled when `WithSmall` (PIG_CLI_WITH_SMALL_<NAME>), the Tiny one when
+/// `WithTiny` (PIG_CLI_WITH_TINY_<NAME>), the Paper one when `WithPaper`
+/// (PIG_CLI_WITH_PAPER_<NAME>).
+template <template <class, template <class, int> class, int> class AgentT, bool WithSmall, bool WithTiny,
+          bool WithPaper>
 int run_privileged_pixels(const Job& job, const char* method) {
   [[maybe_unused]] constexpr int P = train::kRecordPrivileged;
   using model::ImageCodec;
   const std::string& preset = job.train.cfg.preset;
   const std::string& obs = job.train.cfg.obs;
-#if !PIG_CLI_TINY_ONLY
-  if (preset == "small" && obs == "pixels")
-    return run_job<AgentT<model::Small, ImageCodec, P>, train::PixelObs<model::Small::image>, model::Small,
-                   ImageCodec>(job);
-#endif
+  if constexpr (WithSmall) {
+    if (preset == "small" && obs == "pixels")
+      return run_job<AgentT<model::Small, ImageCodec, P>, train::PixelObs<model::Small::image>, model::Small,
+                     ImageCodec>(job);
+  }
   if constexpr (WithTiny) {
     if (preset == "tiny" && obs == "pixels")
       return run_job<AgentT<model::Tiny, ImageCodec, P>, train::PixelObs<model::Tiny::image>, model::Tiny,
@@ -266,7 +269,7 @@ int run_privileged_pixels(const Job& job, const char* method) {
       return run_job<AgentT<model::Paper, ImageCodec, P>, train::PixelObs<model::Paper::image>, model::Paper,
                      ImageCodec>(job);
   }
-  throw not_compiled(method, preset, obs, privileged_pixels_carried<WithTiny, WithPaper>());
+  throw not_compiled(method, preset, obs, privileged_pixels_carried<WithSmall, WithTiny, WithPaper>());
 }
 
 }  // namespace pig::tools

@@ -46,10 +46,11 @@ inline std::string json_string(const std::string& s) {
 }
 
 /// The segments.jsonl line of a process starting on a run at `from_step` env
-/// steps and `updates` updates. `exe` is the running image (/proc/self/exe on
+/// steps and `updates` updates, its updates' products on `threads` threads
+/// (the same floats for any count). `exe` is the running image (/proc/self/exe on
 /// Linux, which names the bytes being run even after the file on disk was
 /// rebuilt); when it cannot be read, binary and sha256 are null.
-inline std::string segment_line(std::int64_t from_step, std::int64_t updates, bool resumed,
+inline std::string segment_line(std::int64_t from_step, std::int64_t updates, bool resumed, int threads = 1,
                                 const std::string& exe = "/proc/self/exe") {
   std::string path = "null", sha = "null", bytes = "null";
   std::error_code ec;
@@ -77,16 +78,18 @@ inline std::string segment_line(std::int64_t from_step, std::int64_t updates, bo
 #endif
   const std::string compiler_text = compiler.substr(0, compiler.find_last_not_of(' ') + 1);  // clang's ends in a space
   return "{\"from_step\": " + std::to_string(from_step) + ", \"updates\": " + std::to_string(updates) +
-         ", \"resumed\": " + (resumed ? "true" : "false") + ", \"binary\": " + path + ", \"binary_bytes\": " + bytes +
+         ", \"resumed\": " + (resumed ? "true" : "false") + ", \"threads\": " + std::to_string(threads) +
+         ", \"binary\": " + path + ", \"binary_bytes\": " + bytes +
          ", \"binary_sha256\": " + sha + ", \"pig_version\": " + json_string(version) +
          ", \"compiler\": " + json_string(compiler_text) + ", \"started_utc\": " + json_string(when) + "}\n";
 }
 
 /// Appends segment_line(...) to DIR/segments.jsonl; pig::Error naming the file
 /// if it cannot be written.
-inline void append_segment(const std::string& dir, std::int64_t from_step, std::int64_t updates, bool resumed) {
+inline void append_segment(const std::string& dir, std::int64_t from_step, std::int64_t updates, bool resumed,
+                           int threads = 1) {
   const std::string path = (std::filesystem::path(dir) / "segments.jsonl").string();
-  const std::string line = segment_line(from_step, updates, resumed);
+  const std::string line = segment_line(from_step, updates, resumed, threads);
   std::FILE* f = std::fopen(path.c_str(), "a");
   PIG_CHECK(f != nullptr, "cannot open ", path, " for appending");
   const bool ok = std::fputs(line.c_str(), f) >= 0 && std::fflush(f) == 0;

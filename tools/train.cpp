@@ -27,7 +27,10 @@
 #include <string>
 #include <type_traits>
 #include <utility>
+#include <thread>
 #include <vector>
+
+#include <sched.h>
 
 #include "args.hpp"
 #include "commands.hpp"
@@ -70,6 +73,9 @@ const char* train_usage_tail() {
          "  --seed S            seed of everything (default 0)\n"
          "  --out DIR           run directory (required; refused if it holds another run)\n"
          "  --resume            continue the run in DIR from its checkpoint\n"
+         "  --threads N         threads of the updates' products (default: every core this process\n"
+         "                      may use; at most that). The same floats for any N, so a run may\n"
+         "                      resume under another; segments.jsonl records each process's N\n"
          "  --train-ratio R     replayed steps per policy step (default 512; updates/step = R/(B*T))\n"
          "  --prefill N         random-policy records before training (default and minimum B*T)\n"
          "  --action-repeat K   env steps per policy step (default 4)\n"
@@ -242,12 +248,20 @@ void check_task(const std::string& task) {
   throw UsageError("flag --task: unknown task '" + task + "'; known tasks: " + list);
 }
 
+/// The cores this process may run on (its affinity mask; taskset narrows it).
+int usable_cores() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof set, &set) == 0) return std::max(1, CPU_COUNT(&set));
+  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+}
+
 TrainOptions parse_train(int argc, char** argv) {
   const Args a(argc, argv,
                {"method", "task", "preset", "obs", "steps", "seed", "out", "train-ratio", "prefill", "action-repeat",
                 "eval-every", "eval-episodes", "eval-policy", "log-every", "checkpoint-every", "replay-capacity", "cost-limit",
                 "lagrangian", "lagrange-init", "penalty-init", "penalty-growth", "cost-estimator", "pid-kp", "pid-ki",
-                "pid-kd", "pid-max"},
+                "pid-kd", "pid-max", "threads"},
                {"resume", "quiet"});
   TrainOptions o;
   if (a.help()) {
@@ -296,6 +310,13 @@ TrainOptions parse_train(int argc, char** argv) {
     throw UsageError("flags --lagrange-init, --penalty-init and --penalty-growth belong to --lagrangian augmented");
   if (c.lagrangian == "augmented" && (a.has("pid-kp") || a.has("pid-ki") || a.has("pid-kd") || a.has("pid-max")))
     throw UsageError("flags --pid-kp, --pid-ki, --pid-kd and --pid-max belong to --lagrangian pid");
+  // Threads: at most the cores this process may run on (a larger count would
+  // only time-slice them); the default is all of them.
+  const int cores = usable_cores();
+  c.threads = static_cast<int>(a.integer("threads", cores, 1, 1 << 20));
+  if (c.threads > cores)
+    throw UsageError("flag --threads " + std::to_string(c.threads) + ": this process may run on " +
+                     std::to_string(cores) + " cores (sched_getaffinity); more threads would only share them");
   o.resume = a.flag("resume");
   o.quiet = a.flag("quiet");
   return o;

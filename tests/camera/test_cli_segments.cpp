@@ -74,11 +74,11 @@ TEST_CASE("segments: one JSON line naming the binary by its link target, size an
   }
   std::filesystem::remove(link);
   std::filesystem::create_symlink(target, link);
-  const std::string line = pig::tools::segment_line(27684, 2963, true, link);
+  const std::string line = pig::tools::segment_line(27684, 2963, true, 3, link);
   CAPTURE(line);
   CHECK(line.back() == '\n');
   CHECK(line.find('\n') == line.size() - 1);
-  CHECK(line.rfind("{\"from_step\": 27684, \"updates\": 2963, \"resumed\": true, ", 0) == 0);
+  CHECK(line.rfind("{\"from_step\": 27684, \"updates\": 2963, \"resumed\": true, \"threads\": 3, ", 0) == 0);
   // The quotes in the path are escaped, so the line stays one JSON object.
   CHECK(line.find("\"binary\": \"" + dir + "/fake \\\"binary\\\"\"") != std::string::npos);
   CHECK(line.find("\"binary_bytes\": 3,") != std::string::npos);
@@ -87,9 +87,9 @@ TEST_CASE("segments: one JSON line naming the binary by its link target, size an
   CHECK(line.find("\"started_utc\": \"20") != std::string::npos);
 
   // No readable image (a platform without /proc): listed, with the binary unknown.
-  const std::string none = pig::tools::segment_line(0, 0, false, dir + "/no-such-exe");
-  CHECK(none.find("\"resumed\": false, \"binary\": null, \"binary_bytes\": null, \"binary_sha256\": null") !=
-        std::string::npos);
+  const std::string none = pig::tools::segment_line(0, 0, false, 1, dir + "/no-such-exe");
+  CHECK(none.find("\"resumed\": false, \"threads\": 1, \"binary\": null, \"binary_bytes\": null, "
+                  "\"binary_sha256\": null") != std::string::npos);
 }
 
 TEST_CASE("segments: append_segment adds a line and keeps the ones before") {
@@ -97,14 +97,14 @@ TEST_CASE("segments: append_segment adds a line and keeps the ones before") {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   pig::tools::append_segment(dir, 0, 0, false);
-  pig::tools::append_segment(dir, 1200, 292, true);
+  pig::tools::append_segment(dir, 1200, 292, true, 2);
   std::ifstream f(dir + "/segments.jsonl");
   std::string first, second, extra;
   REQUIRE(std::getline(f, first));
   REQUIRE(std::getline(f, second));
   CHECK_FALSE(std::getline(f, extra));
   CHECK(first.rfind("{\"from_step\": 0, \"updates\": 0, \"resumed\": false, ", 0) == 0);
-  CHECK(second.rfind("{\"from_step\": 1200, \"updates\": 292, \"resumed\": true, ", 0) == 0);
+  CHECK(second.rfind("{\"from_step\": 1200, \"updates\": 292, \"resumed\": true, \"threads\": 2, ", 0) == 0);
   CHECK_THROWS_WITH_AS(pig::tools::append_segment(dir + "/missing", 0, 0, false), doctest::Contains("segments.jsonl"),
                        pig::Error);
 }

@@ -344,7 +344,7 @@ TEST_CASE("sgemm: every kernel gives the floats of the documented sum, bit for b
 }
 
 TEST_CASE("sgemm: split over a pool of 2 and 3 threads, the serial floats bit for bit, no allocation once warm") {
-  // Shapes over kSgemmParallelMacs: tile counts that divide the threads evenly
+  // Shapes over the default split threshold: tile counts that divide the threads evenly
   // and not, a column count past the last whole tile, transposed operands,
   // overwrite, several row and depth blocks, and A packed once (PackedLhs).
   struct Shape {
@@ -357,7 +357,7 @@ TEST_CASE("sgemm: split over a pool of 2 and 3 threads, the serial floats bit fo
     CAPTURE(sh.m);
     CAPTURE(sh.n);
     CAPTURE(sh.k);
-    REQUIRE(std::ptrdiff_t(sh.m) * sh.n * sh.k >= pig::detail::kSgemmParallelMacs);
+    REQUIRE(std::int64_t(sh.m) * sh.n * sh.k >= pig::ThreadPool::kDefaultMinSplitMacs);
     pig::Rng rng(sh.m + sh.n + sh.k);
     std::vector<float> a(std::size_t(sh.m) * sh.k), b(std::size_t(sh.k) * sh.n), c0(std::size_t(sh.m) * sh.n);
     for (float& x : a) x = static_cast<float>(rng.normal());

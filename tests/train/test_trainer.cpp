@@ -12,10 +12,12 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <string>
 #include <vector>
 
+#include "pig/core/thread_pool.hpp"
 #include "pig/train/trainer.hpp"
 
 namespace test_trainer {
@@ -226,6 +228,67 @@ TEST_CASE("trainer: interrupt and resume write the same metrics as an uninterrup
     if (number(parse_line(la[i]), "step") > 1108) ++after;
   }
   CHECK(after >= 3);  // train lines at 1200 and 1400 and the eval at 1400 come from the resumed run
+}
+
+TEST_CASE("trainer: 1, 2 and 3 threads, every product split, give the same metrics and weights bit for bit") {
+  // A pool with no split threshold splits every product (Tiny's are all below
+  // the default one), so the updates of this run take the split path throughout;
+  // a resume under another thread count continues the same run. (The checkpoint
+  // files themselves differ: they hold the metrics file's length, whose
+  // wall-clock rates differ.)
+  auto run_on = [](const std::string& dir, int threads) {
+    pig::ThreadPool pool(threads, 0);
+    auto cfg = tiny_config(dir);
+    cfg.threads = threads;
+    pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
+    TinyTrainer tr(cfg, &pool);
+    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
+    // Every weight of the world model, actor and both critics, as bytes.
+    std::string w;
+    auto add = [&](const auto& buffer) {
+      w.append(reinterpret_cast<const char*>(buffer.data()), sizeof(*buffer.data()) * buffer.num_values());
+    };
+    add(tr.agent().world_model().buffer);
+    add(tr.agent().actor_critic().actor.buffer);
+    add(tr.agent().actor_critic().critic.buffer);
+    add(tr.agent().actor_critic().cost_critic.buffer);
+    return w;
+  };
+  const std::string d1 = fresh_dir("trainer_threads1");
+  const std::string w1 = run_on(d1, 1);
+  const auto l1 = read_lines(d1 + "/metrics.jsonl");
+  REQUIRE(!l1.empty());
+  for (int threads : {2, 3}) {
+    CAPTURE(threads);
+    const std::string d = fresh_dir((std::string("trainer_threads") + std::to_string(threads)).c_str());
+    CHECK(run_on(d, threads) == w1);
+    const auto l = read_lines(d + "/metrics.jsonl");
+    REQUIRE(l.size() == l1.size());
+    for (std::size_t i = 0; i < l.size(); ++i) CHECK(without_rates(l[i]) == without_rates(l1[i]));
+  }
+  // Stopped on 2 threads, resumed on 3: the 1-thread run's metrics.
+  const std::string dr = fresh_dir("trainer_threads_resume");
+  auto cfg = tiny_config(dr);
+  {
+    pig::ThreadPool pool(2, 0);
+    pig::train::prepare_run_dir(cfg, Agent::WM::BT, false);
+    TinyTrainer tr(cfg, &pool);
+    std::atomic<bool> stop{false};
+    tr.on_progress = [&](const pig::train::Progress& p) {
+      if (p.env_steps >= 1108) stop = true;
+    };
+    REQUIRE(tr.run(&stop) == pig::train::RunEnd::Stopped);
+  }
+  {
+    pig::ThreadPool pool(3, 0);
+    pig::train::prepare_run_dir(cfg, Agent::WM::BT, true);
+    TinyTrainer tr(cfg, &pool);
+    tr.resume();
+    REQUIRE(tr.run() == pig::train::RunEnd::Finished);
+  }
+  const auto lr = read_lines(dr + "/metrics.jsonl");
+  REQUIRE(lr.size() == l1.size());
+  for (std::size_t i = 0; i < lr.size(); ++i) CHECK(without_rates(lr[i]) == without_rates(l1[i]));
 }
 
 TEST_CASE("trainer: last_logged_eval reads the last eval record of a metrics text") {

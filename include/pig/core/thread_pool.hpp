@@ -37,8 +37,15 @@ class ThreadPool {
  public:
   using Task = void (*)(void* ctx, int i);
 
-  /// A pool of `threads` threads in all: the caller of run() and threads - 1 workers.
-  explicit ThreadPool(int threads) : size_(threads) {
+  /// Products of fewer multiply-adds than this run on one thread by default:
+  /// below it, waking the workers costs more than the split saves.
+  static constexpr std::int64_t kDefaultMinSplitMacs = std::int64_t(1) << 22;
+
+  /// A pool of `threads` threads in all: the caller of run() and threads - 1
+  /// workers. Products of at least `min_split_macs` multiply-adds split over
+  /// it (a speed knob only; tests pass 0 so that every product splits).
+  explicit ThreadPool(int threads, std::int64_t min_split_macs = kDefaultMinSplitMacs)
+      : size_(threads), min_split_macs_(min_split_macs) {
     PIG_CHECK(threads >= 1, "ThreadPool: threads must be >= 1, got ", threads);
     workers_.reserve(static_cast<std::size_t>(threads - 1));
     for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { work(t); });
@@ -55,6 +62,7 @@ class ThreadPool {
   ThreadPool& operator=(const ThreadPool&) = delete;
 
   int size() const { return size_; }
+  std::int64_t min_split_macs() const { return min_split_macs_; }
 
   /// Runs f(ctx, i) for i in [0, n), task i on thread i % size(), and returns
   /// when all have finished. The first exception a task throws is rethrown
@@ -115,6 +123,7 @@ class ThreadPool {
   }
 
   const int size_;
+  const std::int64_t min_split_macs_;
   std::vector<std::thread> workers_;
   std::mutex mutex_;
   std::condition_variable start_, done_;

@@ -60,10 +60,6 @@ static_assert(kSgemmMc % kSgemmMr == 0, "sgemm's row block must hold whole panel
 /// Tiles of at most this many columns run two panels at once in AVX-512
 /// (4 x 6 accumulators, four A vectors and a broadcast fit the 32 registers).
 inline constexpr int kSgemmNarrow = 6;
-/// Products of at least this many multiply-adds split over the pool of a
-/// ParallelScope (core/thread_pool.hpp); below it, waking the workers costs
-/// more than the split saves. A speed knob only: the floats are the same.
-inline constexpr std::ptrdiff_t kSgemmParallelMacs = std::ptrdiff_t(1) << 22;
 
 /// A strided view of a matrix operand: element (r, c) at p[r * rs + c * cs].
 struct SgemmOperand {
@@ -82,8 +78,8 @@ PIG_KERNEL_FN void sgemm_pack_a(float* dst, const SgemmOperand& a, std::ptrdiff_
 /// read where it lies (row- or column-major).
 /// `packed_a`, when given, is A already packed by sgemm_pack_a over all its
 /// rows and its whole depth (PackedLhs), and A is not read.
-/// Under a ParallelScope (core/thread_pool.hpp) a product of at least
-/// kSgemmParallelMacs multiply-adds splits C by columns over the scope's pool:
+/// Under a ParallelScope (core/thread_pool.hpp) a product of at least the
+/// pool's min_split_macs() multiply-adds splits C by columns over that pool:
 /// the same floats for any thread count.
 /// `overwrite`: C's prior contents are not read (NaNs included) but taken as
 /// +0, the floats of zeroing C first and accumulating (gemm's beta = 0), at

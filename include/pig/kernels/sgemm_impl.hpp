@@ -305,7 +305,7 @@ PIG_KERNEL_FN void sgemm(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, c
   // multiply-adds.
   ThreadPool* pool = current_pool();
   const std::ptrdiff_t tiles = (n + kSgemmNr - 1) / kSgemmNr;
-  if (pool != nullptr && pool->size() > 1 && tiles >= 2 && m * n * k >= kSgemmParallelMacs) {
+  if (pool != nullptr && pool->size() > 1 && tiles >= 2 && m * n * k >= pool->min_split_macs()) {
     const std::ptrdiff_t slices = std::min<std::ptrdiff_t>(pool->size(), tiles);
     SgemmSplit split{m, n, k, a, b, c, ldc, alpha, packed_a, kernel, overwrite,
                      (tiles + slices - 1) / slices * kSgemmNr};

@@ -79,6 +79,7 @@
 #include "pig/agent/safe_dreamer.hpp"
 #include "pig/core/error.hpp"
 #include "pig/core/rng.hpp"
+#include "pig/core/thread_pool.hpp"
 #include "pig/env/action_repeat.hpp"
 #include "pig/env/any_env.hpp"
 #include "pig/env/button.hpp"
@@ -88,6 +89,7 @@
 #include "pig/env/registry.hpp"
 #include "pig/env/vision.hpp"
 #include "pig/io/checkpoint.hpp"
+#include "pig/kernels/gemm.hpp"
 #include "pig/model/image_codec.hpp"
 #include "pig/model/vector_codec.hpp"
 #include "pig/train/metrics.hpp"
@@ -130,6 +132,10 @@ struct TrainConfig {
   double pid_kd = agent::PidLagrangian::Config{}.kd;
   double pid_max = agent::PidLagrangian::Config{}.penalty_max;
   std::string out;                     ///< run directory
+  /// Threads of the update's products (core/thread_pool.hpp). Not part of the
+  /// run's identity: every count gives the same floats, so a run may resume
+  /// under another; segments.jsonl records each process's count.
+  int threads = 1;
 
   /// Records the run produces (one per policy step plus one closing record per
   /// episode, with some slack), at least the prefill of max(prefill, B·T).
@@ -541,8 +547,10 @@ class Trainer {
                 "Trainer: the observation kind's size differs from the agent's codec.");
 
   /// Builds agent, envs and replay. Call prepare_run_dir() first when the
-  /// trainer writes files (out non-empty).
-  explicit Trainer(const TrainConfig& cfg)
+  /// trainer writes files (out non-empty). The updates' products run on
+  /// `pool` when one is handed in (it must outlive the trainer), else on a
+  /// pool of cfg.threads made here.
+  explicit Trainer(const TrainConfig& cfg, ThreadPool* pool = nullptr)
       : cfg_(cfg),
         agent_(std::make_unique<Agent>(agent_config(cfg), cfg.seed)),
         env_(make(cfg, cfg.seed)),
@@ -586,6 +594,16 @@ class Trainer {
     c_.next_log = cfg.log_every;
     c_.next_ckpt = cfg.checkpoint_every > 0 ? cfg.checkpoint_every : -1;
     register_checkpoint();
+    // The pool is made once; its workers' packing buffers are allocated now,
+    // so that no update allocates (kernels/sgemm.hpp sgemm_warm_up).
+    PIG_CHECK(cfg.threads >= 1, "train: threads must be >= 1, got ", cfg.threads);
+    if (pool == nullptr) {
+      own_pool_ = std::make_unique<ThreadPool>(cfg.threads);
+      pool = own_pool_.get();
+    }
+    pool_ = pool;
+    ParallelScope scope(pool_);
+    warm_up_gemm<S>();
   }
 
   Agent& agent() { return *agent_; }
@@ -920,6 +938,7 @@ class Trainer {
 
   void train_owed() {
     if (prefilling()) return;
+    ParallelScope scope(pool_);  // the updates' products split over the pool
     const int n = ratio_(c_.policy_steps);
     c_.ratio_prev = ratio_.prev();
     for (int k = 0; k < n; ++k) {
@@ -1030,6 +1049,8 @@ class Trainer {
   MetricsLog log_;
   std::chrono::steady_clock::time_point rate_t0_;
   std::int64_t rate_env0_ = 0, rate_upd0_ = 0;
+  std::unique_ptr<ThreadPool> own_pool_;
+  ThreadPool* pool_ = nullptr;
 };
 
 }  // namespace pig::train
