@@ -16,6 +16,10 @@ option(PIG_SANITIZE "Build tests with AddressSanitizer and UndefinedBehaviorSani
 # lists the methods whose Tiny models it carries (the CLI smoke tests run those);
 # PIG_CLI_PAPER_METHODS those whose Paper models it carries (none by default).
 option(PIG_CLI_TINY_ONLY "compile only the Tiny-preset models into the pig tool" OFF)
+# PIG_CLI_SMALL_METHODS: the methods whose Small models the tool carries (all by
+# default; tools/demo.sh builds the one its main job trains, a few minutes instead
+# of a quarter of an hour).
+set(PIG_CLI_SMALL_METHODS "all" CACHE STRING "methods whose Small models the pig tool compiles (all, or a list)")
 set(PIG_CLI_TINY_METHODS "pigdreamer;safedreamer;scaffolder;distill" CACHE STRING
     "methods whose Tiny models the pig tool compiles")
 # The Paper preset (algo.md §8) is opt-in per method: each adds a translation unit

@@ -7,12 +7,22 @@
 
 namespace pig::tools {
 
+// The presets this build compiles for the method (tools/methods.hpp); a namespace of
+// its own, as the method units may share one unity unit (PIG_CLI_UNITY).
+namespace presets_distill {
+constexpr bool kSmall = PIG_CLI_WITH_SMALL_DISTILL;
+constexpr bool kTiny = PIG_CLI_WITH_TINY_DISTILL;
+constexpr bool kPaper = PIG_CLI_WITH_PAPER_DISTILL;
+}  // namespace presets_distill
+
 std::string compiled_distill() {
-  return privileged_pixels_carried<PIG_CLI_WITH_TINY_DISTILL, PIG_CLI_WITH_PAPER_DISTILL>();
+  using namespace presets_distill;
+  return privileged_pixels_carried<kSmall, kTiny, kPaper>();
 }
 
 int run_distill(const Job& job) {
-  return run_privileged_pixels<agent::Distill, PIG_CLI_WITH_TINY_DISTILL, PIG_CLI_WITH_PAPER_DISTILL>(job, "distill");
+  using namespace presets_distill;
+  return run_privileged_pixels<agent::Distill, kSmall, kTiny, kPaper>(job, "distill");
 }
 
 }  // namespace pig::tools

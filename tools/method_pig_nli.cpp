@@ -7,12 +7,22 @@
 
 namespace pig::tools {
 
+// The presets this build compiles for the method (tools/methods.hpp); a namespace of
+// its own, as the method units may share one unity unit (PIG_CLI_UNITY).
+namespace presets_pig_nli {
+constexpr bool kSmall = PIG_CLI_WITH_SMALL_PIG_NLI;
+constexpr bool kTiny = PIG_CLI_WITH_TINY_PIG_NLI;
+constexpr bool kPaper = PIG_CLI_WITH_PAPER_PIG_NLI;
+}  // namespace presets_pig_nli
+
 std::string compiled_pig_nli() {
-  return privileged_pixels_carried<PIG_CLI_WITH_TINY_PIG_NLI, PIG_CLI_WITH_PAPER_PIG_NLI>();
+  using namespace presets_pig_nli;
+  return privileged_pixels_carried<kSmall, kTiny, kPaper>();
 }
 
 int run_pig_nli(const Job& job) {
-  return run_privileged_pixels<agent::PigNli, PIG_CLI_WITH_TINY_PIG_NLI, PIG_CLI_WITH_PAPER_PIG_NLI>(job, "pig_nli");
+  using namespace presets_pig_nli;
+  return run_privileged_pixels<agent::PigNli, kSmall, kTiny, kPaper>(job, "pig_nli");
 }
 
 }  // namespace pig::tools

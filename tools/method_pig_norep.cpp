@@ -7,13 +7,22 @@
 
 namespace pig::tools {
 
+// The presets this build compiles for the method (tools/methods.hpp); a namespace of
+// its own, as the method units may share one unity unit (PIG_CLI_UNITY).
+namespace presets_pig_norep {
+constexpr bool kSmall = PIG_CLI_WITH_SMALL_PIG_NOREP;
+constexpr bool kTiny = PIG_CLI_WITH_TINY_PIG_NOREP;
+constexpr bool kPaper = PIG_CLI_WITH_PAPER_PIG_NOREP;
+}  // namespace presets_pig_norep
+
 std::string compiled_pig_norep() {
-  return privileged_pixels_carried<PIG_CLI_WITH_TINY_PIG_NOREP, PIG_CLI_WITH_PAPER_PIG_NOREP>();
+  using namespace presets_pig_norep;
+  return privileged_pixels_carried<kSmall, kTiny, kPaper>();
 }
 
 int run_pig_norep(const Job& job) {
-  return run_privileged_pixels<agent::PigNoRep, PIG_CLI_WITH_TINY_PIG_NOREP, PIG_CLI_WITH_PAPER_PIG_NOREP>(
-      job, "pig_norep");
+  using namespace presets_pig_norep;
+  return run_privileged_pixels<agent::PigNoRep, kSmall, kTiny, kPaper>(job, "pig_norep");
 }
 
 }  // namespace pig::tools

@@ -11,7 +11,8 @@
 namespace pig::tools {
 
 std::string compiled_safedreamer() {
-  return carried_list({PIG_CLI_TINY_ONLY ? "" : "small pixels", PIG_CLI_TINY_ONLY ? "" : "small lidar",
+  return carried_list({PIG_CLI_WITH_SMALL_SAFEDREAMER ? "small pixels" : "",
+                       PIG_CLI_WITH_SMALL_SAFEDREAMER ? "small lidar" : "",
                        PIG_CLI_WITH_TINY_SAFEDREAMER ? "tiny lidar" : "",
                        PIG_CLI_WITH_PAPER_SAFEDREAMER ? "paper pixels" : ""});
 }
@@ -23,7 +24,7 @@ int run_safedreamer(const Job& job) {
   using train::RecordLidar;
   const std::string& preset = job.train.cfg.preset;
   const std::string& obs = job.train.cfg.obs;
-#if !PIG_CLI_TINY_ONLY
+#if PIG_CLI_WITH_SMALL_SAFEDREAMER
   if (preset == "small" && obs == "pixels")
     return run_job<agent::SafeDreamer<Small, ImageCodec>, train::PixelObs<Small::image>, Small, ImageCodec>(job);
   if (preset == "small" && obs == "lidar")

@@ -12,11 +12,13 @@
 #ifndef PIG_CLI_TINY_ONLY
 #define PIG_CLI_TINY_ONLY 0
 #endif
-// PIG_CLI_WITH_TINY_<NAME> and PIG_CLI_WITH_PAPER_<NAME> (0 or 1, <NAME> the method in
-// capitals): whether method_NAME.cpp compiles that method's Tiny-preset models (CMake
-// list PIG_CLI_TINY_METHODS) and its Paper-preset pixel models (PIG_CLI_PAPER_METHODS).
-// tools/CMakeLists.txt defines both for every method: on its own unit by default, for
-// the whole tool under PIG_CLI_UNITY (the method units as one unity unit).
+// PIG_CLI_WITH_SMALL_<NAME>, PIG_CLI_WITH_TINY_<NAME> and PIG_CLI_WITH_PAPER_<NAME> (0 or
+// 1, <NAME> the method in capitals): whether method_NAME.cpp compiles that method's
+// Small-preset models (CMake list PIG_CLI_SMALL_METHODS, "all" by default, none under
+// PIG_CLI_TINY_ONLY), its Tiny-preset models (PIG_CLI_TINY_METHODS) and its Paper-preset
+// pixel models (PIG_CLI_PAPER_METHODS). tools/CMakeLists.txt defines all three for every
+// method: on its own unit by default, for the whole tool under PIG_CLI_UNITY (the method
+// units as one unity unit).
 
 namespace pig::tools {
 
