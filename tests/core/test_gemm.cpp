@@ -344,15 +344,17 @@ TEST_CASE("sgemm: every kernel gives the floats of the documented sum, bit for b
 }
 
 TEST_CASE("sgemm: split over a pool of 2 and 3 threads, the serial floats bit for bit, no allocation once warm") {
-  // Shapes over the default split threshold: tile counts that divide the threads evenly
-  // and not, a column count past the last whole tile, transposed operands,
-  // overwrite, several row and depth blocks, and A packed once (PackedLhs).
+  // Shapes over the default split threshold: panel and tile counts that divide
+  // the threads evenly and not, partial last panels and tiles, transposed
+  // operands, overwrite, several row and depth blocks, and A packed once (PackedLhs).
   struct Shape {
     int m, n, k;
     bool ta, tb;
   };
-  const Shape shapes[] = {{256, 300, 300, false, false}, {300, 1024, 64, true, false},
-                          {97, 611, 513, false, true},   {530, 25, 700, true, true}};
+  // The first four split by rows (whole 32-row panels for every thread), the
+  // last two, with one or two panels, by columns.
+  const Shape shapes[] = {{256, 300, 300, false, false}, {300, 1024, 64, true, false}, {97, 611, 513, false, true},
+                          {530, 25, 700, true, true},    {40, 600, 300, true, false},   {20, 1000, 300, false, true}};
   for (const Shape& sh : shapes) {
     CAPTURE(sh.m);
     CAPTURE(sh.n);

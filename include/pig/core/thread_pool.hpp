@@ -20,8 +20,11 @@
 /// kernels/sgemm.hpp), so a run gives the same floats for any thread count.
 ///
 /// No allocation after construction: the task is a function pointer and a
-/// context pointer, and workers wait on a condition variable between runs.
+/// context pointer. Waiting threads spin briefly, then sleep on a condition
+/// variable: waking a sleeping thread costs about as much as a mid-sized
+/// product's share.
 
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <exception>
@@ -53,7 +56,7 @@ class ThreadPool {
   ~ThreadPool() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      quit_ = true;
+      quit_.store(true, std::memory_order_release);
     }
     start_.notify_all();
     for (std::thread& w : workers_) w.join();
@@ -79,14 +82,19 @@ class ThreadPool {
       task_ = f;
       ctx_ = ctx;
       n_ = n;
-      pending_ = size_ - 1;
       error_ = nullptr;
-      ++generation_;
+      pending_.store(size_ - 1, std::memory_order_relaxed);
+      generation_.fetch_add(1, std::memory_order_release);
     }
     start_.notify_all();
     run_share(0);
-    std::unique_lock<std::mutex> lock(mutex_);
-    done_.wait(lock, [this] { return pending_ == 0; });
+    // The workers' shares of one product take microseconds to milliseconds:
+    // spin for them a while before sleeping, as they spin for the next run.
+    for (int i = 0; i < kSpin && pending_.load(std::memory_order_acquire) != 0; ++i) relax();
+    if (pending_.load(std::memory_order_acquire) != 0) {
+      std::unique_lock<std::mutex> lock(mutex_);
+      done_.wait(lock, [this] { return pending_.load(std::memory_order_acquire) == 0; });
+    }
     if (error_) std::rethrow_exception(error_);
   }
 
@@ -110,17 +118,35 @@ class ThreadPool {
   void work(int t) {
     std::uint64_t seen = 0;
     for (;;) {
-      {
-        std::unique_lock<std::mutex> lock(mutex_);
-        start_.wait(lock, [&] { return quit_ || generation_ != seen; });
-        if (quit_) return;
-        seen = generation_;
+      std::uint64_t g = generation_.load(std::memory_order_acquire);
+      for (int i = 0; i < kSpin && g == seen && !quit_.load(std::memory_order_acquire); ++i) {
+        relax();
+        g = generation_.load(std::memory_order_acquire);
       }
+      if (g == seen) {
+        std::unique_lock<std::mutex> lock(mutex_);
+        start_.wait(lock, [&] {
+          return quit_.load(std::memory_order_acquire) || generation_.load(std::memory_order_acquire) != seen;
+        });
+        g = generation_.load(std::memory_order_acquire);
+      }
+      if (quit_.load(std::memory_order_acquire)) return;
+      seen = g;
       run_share(t);
-      std::lock_guard<std::mutex> lock(mutex_);
-      if (--pending_ == 0) done_.notify_one();
+      if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+        std::lock_guard<std::mutex> lock(mutex_);  // the caller may be about to wait
+        done_.notify_one();
+      }
     }
   }
+  /// A pause in a spin loop (x86 PAUSE; elsewhere a plain re-read).
+  static void relax() {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#endif
+  }
+  /// Spins of a waiting thread before it sleeps: tens of microseconds.
+  static constexpr int kSpin = 1 << 12;
 
   const int size_;
   const std::int64_t min_split_macs_;
@@ -129,9 +155,10 @@ class ThreadPool {
   std::condition_variable start_, done_;
   Task task_ = nullptr;
   void* ctx_ = nullptr;
-  int n_ = 0, pending_ = 0;
-  std::uint64_t generation_ = 0;
-  bool quit_ = false;
+  int n_ = 0;
+  std::atomic<int> pending_{0};
+  std::atomic<std::uint64_t> generation_{0};
+  std::atomic<bool> quit_{false};
   std::exception_ptr error_;
 };
 

@@ -279,13 +279,22 @@ struct SgemmSplit {
   const float* packed_a;
   SgemmKernel kernel;
   bool overwrite;
-  std::ptrdiff_t chunk;  ///< columns per slice, a multiple of kSgemmNr
+  bool by_rows;          ///< slices of rows (a multiple of kSgemmMr each), else of columns
+  std::ptrdiff_t chunk;  ///< rows or columns per slice, a multiple of kSgemmMr or kSgemmNr
 
   static void run(void* ctx, int t) {
     const SgemmSplit& p = *static_cast<const SgemmSplit*>(ctx);
-    const std::ptrdiff_t j0 = t * p.chunk, cols = std::min(p.chunk, p.n - j0);
-    sgemm_serial(p.m, cols, p.k, p.a, SgemmOperand{p.b.at(0, j0), p.b.rs, p.b.cs}, p.c + j0 * p.ldc, p.ldc, p.alpha,
-                 p.packed_a, p.kernel, p.overwrite);
+    const std::ptrdiff_t s0 = t * p.chunk;
+    if (p.by_rows) {
+      // Rows [s0, s0 + rows): whole panels, so a packed A's panels start at s0 * k.
+      const std::ptrdiff_t rows = std::min(p.chunk, p.m - s0);
+      sgemm_serial(rows, p.n, p.k, SgemmOperand{p.a.at(s0, 0), p.a.rs, p.a.cs}, p.b, p.c + s0, p.ldc, p.alpha,
+                   p.packed_a != nullptr ? p.packed_a + s0 * p.k : nullptr, p.kernel, p.overwrite);
+    } else {
+      const std::ptrdiff_t cols = std::min(p.chunk, p.n - s0);
+      sgemm_serial(p.m, cols, p.k, p.a, SgemmOperand{p.b.at(0, s0), p.b.rs, p.b.cs}, p.c + s0 * p.ldc, p.ldc,
+                   p.alpha, p.packed_a, p.kernel, p.overwrite);
+    }
   }
 };
 
@@ -298,19 +307,23 @@ PIG_KERNEL_FN void sgemm(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, c
       for (std::ptrdiff_t i = 0; i < m; ++i) c[j * ldc + i] = 0.0f;
     return;
   }
-  // Split C by columns over the pool a ParallelScope lent this thread: every
-  // entry keeps its sum (the file comment), so the floats do not depend on the
-  // thread count; each slice packs the A blocks it needs into its own thread's
-  // scratch, which costs m * k copies per slice against m * k * n / threads
-  // multiply-adds.
+  // Split C over the pool a ParallelScope lent this thread: every entry keeps
+  // its sum (the file comment; neither packing nor row blocking changes it),
+  // so the floats do not depend on the thread count. By rows where A has whole
+  // panels for every thread (each packs only its own rows); else by columns,
+  // each slice packing the A blocks it needs into its own thread's scratch.
   ThreadPool* pool = current_pool();
-  const std::ptrdiff_t tiles = (n + kSgemmNr - 1) / kSgemmNr;
-  if (pool != nullptr && pool->size() > 1 && tiles >= 2 && m * n * k >= pool->min_split_macs()) {
-    const std::ptrdiff_t slices = std::min<std::ptrdiff_t>(pool->size(), tiles);
-    SgemmSplit split{m, n, k, a, b, c, ldc, alpha, packed_a, kernel, overwrite,
-                     (tiles + slices - 1) / slices * kSgemmNr};
-    pool->run(static_cast<int>((n + split.chunk - 1) / split.chunk), &SgemmSplit::run, &split);
-    return;
+  if (pool != nullptr && pool->size() > 1 && m * n * k >= pool->min_split_macs()) {
+    const std::ptrdiff_t threads = pool->size();
+    const std::ptrdiff_t panels = (m + kSgemmMr - 1) / kSgemmMr, tiles = (n + kSgemmNr - 1) / kSgemmNr;
+    const bool by_rows = panels >= 2 * threads || (panels >= 2 && tiles < 2 * threads);
+    const std::ptrdiff_t units = by_rows ? panels : tiles, slices = std::min(threads, units);
+    if (slices >= 2) {
+      const std::ptrdiff_t chunk = (units + slices - 1) / slices * (by_rows ? kSgemmMr : kSgemmNr);
+      SgemmSplit split{m, n, k, a, b, c, ldc, alpha, packed_a, kernel, overwrite, by_rows, chunk};
+      pool->run(static_cast<int>(((by_rows ? m : n) + chunk - 1) / chunk), &SgemmSplit::run, &split);
+      return;
+    }
   }
   sgemm_serial(m, n, k, a, b, c, ldc, alpha, packed_a, kernel, overwrite);
 }
