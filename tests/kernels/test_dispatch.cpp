@@ -9,6 +9,7 @@
 
 #include <doctest/doctest.h>
 
+#include <cstdint>
 #include <cstring>
 #include <memory>
 #include <string>
@@ -113,6 +114,45 @@ struct IO {
   }
 };
 
+/// A layer L in its Auto form beside its Im2col (LI) and Winograd (LW) forms,
+/// all on the same weights and the same input at batch B, each run forward
+/// once: io.y (Auto), io.y_im2col and io.y_winograd; c is the Auto layer's cache.
+template <class S, class L, class LI, class LW, int B>
+struct ThreeForms {
+  static constexpr int n = L::out_size * B;  ///< floats of one output
+  std::unique_ptr<Bound<typename L::Params>> p = std::make_unique<Bound<typename L::Params>>();
+  std::unique_ptr<Bound<typename LI::Params>> pi = std::make_unique<Bound<typename LI::Params>>();
+  std::unique_ptr<Bound<typename LW::Params>> pw = std::make_unique<Bound<typename LW::Params>>();
+  std::unique_ptr<Bound<IO<S, L::in_size, L::out_size, B>>> io =
+      std::make_unique<Bound<IO<S, L::in_size, L::out_size, B>>>();
+  std::unique_ptr<Bound<typename L::template Cache<B>>> c = std::make_unique<Bound<typename L::template Cache<B>>>();
+  std::unique_ptr<Bound<typename LI::template Cache<B>>> ci =
+      std::make_unique<Bound<typename LI::template Cache<B>>>();
+  std::unique_ptr<Bound<typename LW::template Cache<B>>> cw =
+      std::make_unique<Bound<typename LW::template Cache<B>>>();
+
+  explicit ThreeForms(std::uint64_t seed) {
+    pig::Rng rng(seed);
+    pig::test::fill_uniform(p->set.w.data, p->set.w.size, rng);
+    pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng);
+    pi->set.w.flat() = p->set.w.flat();
+    pw->set.w.flat() = p->set.w.flat();
+    auto& s = io->set;
+    L::forward(p->set, s.x.map(), s.y.map(), c->set);
+    LI::forward(pi->set, s.x.map(), s.y_im2col.map(), ci->set);
+    LW::forward(pw->set, s.x.map(), s.y_winograd.map(), cw->set);
+  }
+  /// The Auto output is, bit for bit, that of form `winograd` (else im2col)
+  /// and differs from the other's; the two forms differ, else the floats
+  /// could not tell which ran.
+  void check_auto_is(bool winograd) const {
+    const auto& s = io->set;
+    CHECK_FALSE(same_bits(s.y_im2col.data, s.y_winograd.data, n));
+    CHECK(same_bits(s.y.data, winograd ? s.y_winograd.data : s.y_im2col.data, n));
+    CHECK_FALSE(same_bits(s.y.data, winograd ? s.y_im2col.data : s.y_winograd.data, n));
+  }
+};
+
 /// Conv2D<S, H, H, Cin, Cout> (Auto) at batch B runs its table form: its
 /// output is, bit for bit, that of the form the table names, and differs
 /// from the other's; forward_direct runs exactly where the table says the
@@ -124,36 +164,15 @@ void check_conv2d_runs_its_form() {
   using LI = pig::nn::Conv2D<S, H, H, Cin, Cout, ConvAlgo::Im2col>;
   using LW = pig::nn::Conv2D<S, H, H, Cin, Cout, ConvAlgo::Winograd>;
   using D = typename L::template Dispatch<B>;
-  auto p = std::make_unique<Bound<typename L::Params>>();
-  auto pi = std::make_unique<Bound<typename LI::Params>>();
-  auto pw = std::make_unique<Bound<typename LW::Params>>();
-  auto io = std::make_unique<Bound<IO<S, L::in_size, L::out_size, B>>>();
-  auto c = std::make_unique<Bound<typename L::template Cache<B>>>();
-  auto ci = std::make_unique<Bound<typename LI::template Cache<B>>>();
-  auto cw = std::make_unique<Bound<typename LW::template Cache<B>>>();
-  pig::Rng rng(H * 131 + Cin * 17 + Cout * 7 + B);
-  pig::test::fill_uniform(p->set.w.data, p->set.w.size, rng);
-  pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng);
-  pi->set.w.flat() = p->set.w.flat();
-  pw->set.w.flat() = p->set.w.flat();
-  auto& s = io->set;
-  L::forward(p->set, s.x.map(), s.y.map(), c->set);
-  LI::forward(pi->set, s.x.map(), s.y_im2col.map(), ci->set);
-  LW::forward(pw->set, s.x.map(), s.y_winograd.map(), cw->set);
-  constexpr int n = L::out_size * B;
+  ThreeForms<S, L, LI, LW, B> f(H * 131 + Cin * 17 + Cout * 7 + B);
   CAPTURE(D::why());
-  CHECK_FALSE(same_bits(s.y_im2col.data, s.y_winograd.data, n));  // else the floats could not tell
-  if (D::form == ConvForm::Winograd) {
-    CHECK(same_bits(s.y.data, s.y_winograd.data, n));
-    CHECK_FALSE(same_bits(s.y.data, s.y_im2col.data, n));
-  } else {
-    CHECK(same_bits(s.y.data, s.y_im2col.data, n));
-    CHECK_FALSE(same_bits(s.y.data, s.y_winograd.data, n));
-  }
+  f.check_auto_is(D::form == ConvForm::Winograd);
+  auto& s = f.io->set;
   constexpr int Nb = L::template block<B>;
-  const bool ran = L::forward_direct(s.x.map().template leftCols<Nb>(), S(0), s.y.map().template leftCols<Nb>(), c->set);
+  const bool ran =
+      L::forward_direct(s.x.map().template leftCols<Nb>(), S(0), s.y.map().template leftCols<Nb>(), f.c->set);
   CHECK(ran == (D::runs() == ConvForm::Direct));
-  if (ran) CHECK(same_bits(s.y.data, s.y_im2col.data, n));
+  if (ran) CHECK(same_bits(s.y.data, s.y_im2col.data, f.n));
 }
 
 /// ConvTranspose2D<S, H, H, Cin, Cout> (Auto) at batch B runs its table form.
@@ -163,28 +182,9 @@ void check_convt_runs_its_form() {
   using LI = pig::nn::ConvTranspose2D<S, H, H, Cin, Cout, false, ConvAlgo::Im2col>;
   using LW = pig::nn::ConvTranspose2D<S, H, H, Cin, Cout, false, ConvAlgo::Winograd>;
   using D = typename L::template Dispatch<B>;
-  auto p = std::make_unique<Bound<typename L::Params>>();
-  auto pi = std::make_unique<Bound<typename LI::Params>>();
-  auto pw = std::make_unique<Bound<typename LW::Params>>();
-  auto io = std::make_unique<Bound<IO<S, L::in_size, L::out_size, B>>>();
-  auto c = std::make_unique<Bound<typename L::template Cache<B>>>();
-  auto ci = std::make_unique<Bound<typename LI::template Cache<B>>>();
-  auto cw = std::make_unique<Bound<typename LW::template Cache<B>>>();
-  pig::Rng rng(H * 131 + Cin * 17 + Cout * 7 + B + 1);
-  pig::test::fill_uniform(p->set.w.data, p->set.w.size, rng);
-  pig::test::fill_uniform(io->set.x.data, io->set.x.size, rng);
-  pi->set.w.flat() = p->set.w.flat();
-  pw->set.w.flat() = p->set.w.flat();
-  auto& s = io->set;
-  L::forward(p->set, s.x.map(), s.y.map(), c->set);
-  LI::forward(pi->set, s.x.map(), s.y_im2col.map(), ci->set);
-  LW::forward(pw->set, s.x.map(), s.y_winograd.map(), cw->set);
-  constexpr int n = L::out_size * B;
+  ThreeForms<S, L, LI, LW, B> f(H * 131 + Cin * 17 + Cout * 7 + B + 1);
   CAPTURE(D::why());
-  CHECK_FALSE(same_bits(s.y_im2col.data, s.y_winograd.data, n));
-  const bool winograd = D::form == ConvForm::Winograd;
-  CHECK(same_bits(s.y.data, winograd ? s.y_winograd.data : s.y_im2col.data, n));
-  CHECK_FALSE(same_bits(s.y.data, winograd ? s.y_im2col.data : s.y_winograd.data, n));
+  f.check_auto_is(D::form == ConvForm::Winograd);
 }
 
 bool has_row(const pig::model::KernelTable& t, const std::string& layer, int batch, const std::string& form) {
