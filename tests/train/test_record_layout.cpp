@@ -22,6 +22,7 @@
 #include "pig/env/registry.hpp"
 #include "pig/model/image_codec.hpp"
 #include "pig/train/trainer.hpp"
+#include "tiny_trainer.hpp"
 
 namespace test_record_layout {
 
@@ -29,16 +30,12 @@ namespace fs = std::filesystem;
 
 namespace {
 
-using Agent = pig::agent::SafeDreamer<pig::model::Tiny, pig::train::RecordLidar>;
-using Lidar = pig::train::VectorObs<pig::train::kRecordSensors>;
-using TinyTrainer = pig::train::Trainer<Agent, Lidar, pig::train::kRecordPrivileged>;
+using Agent = pig::test::TinyAgent;
+using Lidar = pig::test::TinyLidar;
+using pig::test::fresh_dir;
+using pig::test::read_lines;
+using pig::test::TinyTrainer;
 constexpr int NS = pig::train::kRecordSensors, NP = pig::train::kRecordPrivileged;
-
-std::string fresh_dir(const char* name) {
-  const fs::path p = fs::path(PIG_TEST_DATA_DIR) / name;
-  fs::remove_all(p);
-  return p.string();
-}
 
 pig::train::TrainConfig tiny_config(const std::string& task, const std::string& out) {
   pig::train::TrainConfig c;
@@ -52,13 +49,6 @@ pig::train::TrainConfig tiny_config(const std::string& task, const std::string& 
   c.checkpoint_every = 0;
   c.out = out;
   return c;
-}
-
-std::vector<std::string> read_lines(const std::string& path) {
-  std::ifstream f(path);
-  std::vector<std::string> lines;
-  for (std::string l; std::getline(f, l);) lines.push_back(l);
-  return lines;
 }
 
 double num(const std::map<std::string, std::string>& kv, const char* key) {

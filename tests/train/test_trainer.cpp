@@ -19,6 +19,7 @@
 
 #include "pig/core/thread_pool.hpp"
 #include "pig/train/trainer.hpp"
+#include "tiny_trainer.hpp"
 
 namespace test_trainer {
 
@@ -26,15 +27,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-using Agent = pig::agent::SafeDreamer<pig::model::Tiny, pig::train::RecordLidar>;
-using Lidar = pig::train::VectorObs<pig::train::kRecordSensors>;
-using TinyTrainer = pig::train::Trainer<Agent, Lidar, pig::train::kRecordPrivileged>;
-
-std::string fresh_dir(const char* name) {
-  const fs::path p = fs::path(PIG_TEST_DATA_DIR) / name;
-  fs::remove_all(p);
-  return p.string();
-}
+using Agent = pig::test::TinyAgent;
+using Lidar = pig::test::TinyLidar;
+using pig::test::fresh_dir;
+using pig::test::read_lines;
+using pig::test::TinyTrainer;
 
 pig::train::TrainConfig tiny_config(const std::string& out) {
   pig::train::TrainConfig c;
@@ -83,13 +80,6 @@ std::map<std::string, std::string> parse_line(const std::string& line) {
     i = ve;
   }
   return kv;
-}
-
-std::vector<std::string> read_lines(const std::string& path) {
-  std::ifstream f(path);
-  std::vector<std::string> lines;
-  for (std::string l; std::getline(f, l);) lines.push_back(l);
-  return lines;
 }
 
 /// A line without its wall-clock rates (the only fields a resumed run may change).
